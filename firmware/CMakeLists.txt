@@ -1,0 +1,1 @@
+# firmware/: elbowd wires hal/, drivers/ and core/ together.

@@ -1,0 +1,21 @@
+# Host tools built from the same core as the firmware.
+# recording/: the recording CSV and output CSV formats (reader and writer), used by tools and elbowd.
+elbowcal_library(elbowcal_recording "${CMAKE_CURRENT_SOURCE_DIR}/recording" DEPS elbowcal_core)
+
+function(elbowcal_tool name source)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${source}")
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE ${ARGN})
+    install(TARGETS ${name} RUNTIME DESTINATION bin)
+  endif()
+endfunction()
+
+elbowcal_tool(elbow-replay elbow_replay.cpp elbowcal_recording elbowcal_core)
+elbowcal_tool(elbow-sim elbow_sim.cpp elbowcal_recording elbowcal_sim elbowcal_core)
+
+if(ELBOWCAL_BUILD_HOST_TOOLS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/elbow_broad.cpp")
+  find_package(HDF5 REQUIRED COMPONENTS C)
+  elbowcal_library(elbowcal_broad "${CMAKE_CURRENT_SOURCE_DIR}/broad" DEPS elbowcal_core ${HDF5_C_LIBRARIES})
+  target_include_directories(elbowcal_broad SYSTEM INTERFACE ${HDF5_C_INCLUDE_DIRS})
+  elbowcal_tool(elbow-broad elbow_broad.cpp elbowcal_broad elbowcal_core)
+endif()
