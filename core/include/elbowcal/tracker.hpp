@@ -49,4 +49,31 @@ struct TrackerParams {
   ArmSide side = ArmSide::right;     ///< selects the pronation sign convention
 };
 
+/// Summary figures for a run, for the replay's stderr summary.
+struct TrackerSummary {
+  uint64_t ticks = 0;
+  uint64_t skipped_samples = 0;      ///< NaN/Inf or otherwise rejected inputs
+  bool zero_pose_taken = false;
+  double zero_pose_t_s = 0.0;        ///< time the zero pose was captured
+  bool motion_started = false;
+  double motion_onset_t_s = 0.0;     ///< first motion after the zero pose
+  bool converged = false;
+  double converged_t_s = 0.0;        ///< time the state first became tracking
+};
+
+class ElbowTracker {
+ public:
+  explicit ElbowTracker(const TrackerParams& params = {});
+  /// One tick. Never throws, never allocates, never returns NaN in a valid field.
+  TrackerOutput tick(const PairedSample& sample);
+  /// Re-zero: the next still pose becomes the new zero (button, SIGUSR1).
+  void request_rezero();
+  const TrackerSummary& summary() const { return summary_; }
+  const TrackerParams& params() const { return params_; }
+
+ private:
+  TrackerParams params_;
+  TrackerSummary summary_;
+};
+
 }  // namespace elbowcal
