@@ -1,1 +1,24 @@
 # firmware/: elbowd wires hal/, drivers/ and core/ together.
+# elbowcal_firmware: everything in firmware/src except main.cpp, so host_tests can link and test the
+# ring, the pairing, the config parser and the daemon loop without a board.
+find_package(tomlplusplus QUIET)
+if(tomlplusplus_FOUND)
+  set(ELBOWCAL_TOML_TARGET tomlplusplus::tomlplusplus)
+else()
+  pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+  set(ELBOWCAL_TOML_TARGET PkgConfig::TOMLPP)
+endif()
+
+file(GLOB_RECURSE _fw_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
+list(FILTER _fw_srcs EXCLUDE REGEX "/main\\.cpp$")
+set(_fw_deps elbowcal_core elbowcal_hal elbowcal_drivers elbowcal_sim elbowcal_recording
+             ${ELBOWCAL_TOML_TARGET} Threads::Threads)
+add_library(elbowcal_firmware STATIC ${_fw_srcs})
+target_include_directories(elbowcal_firmware PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include")
+target_link_libraries(elbowcal_firmware PUBLIC ${_fw_deps})
+
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp")
+  add_executable(elbowd "${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp")
+  target_link_libraries(elbowd PRIVATE elbowcal_firmware)
+  install(TARGETS elbowd RUNTIME DESTINATION bin)
+endif()
