@@ -1,0 +1,358 @@
+// Tests of the generalised Euler decomposition (elbowcal/elbow_angles.hpp).
+#include "elbowcal/elbow_angles.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <new>
+#include <random>
+
+// Counting global operator new: proves decompose() does not allocate.
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace elbowcal {
+namespace {
+
+constexpr double kTol = 1e-9;
+
+struct Rng {
+  explicit Rng(uint64_t seed) : gen(seed) {}
+  double uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(gen); }
+  Vec3 unit_vector() {
+    std::normal_distribution<double> n(0.0, 1.0);
+    Vec3 v(n(gen), n(gen), n(gen));
+    return v.normalized();
+  }
+  Mat3 rotation() {
+    std::normal_distribution<double> n(0.0, 1.0);
+    Quat q(n(gen), n(gen), n(gen), n(gen));
+    q.normalize();
+    return q.toRotationMatrix();
+  }
+  std::mt19937_64 gen;
+};
+
+// Wrapped difference, so pi and -pi+eps compare as close.
+double angle_diff(double x, double y) { return std::fabs(std::remainder(x - y, 2.0 * kPi)); }
+
+struct AxisSetup {
+  Vec3 flexion_axis_upper;    // a
+  Vec3 pronation_axis_fore;   // b
+  Vec3 pronation_zero_upper;  // b' = R0 b
+  Vec3 carrying_axis_upper;   // c = a x b' / |.|
+  Mat3 r_zero;                // R0
+  double axis_angle_rad;      // angle(a, b')
+};
+
+// Random a, R0 and b such that angle(a, R0 b) = axis_angle_rad.
+AxisSetup make_axes(Rng& rng, double axis_angle_rad) {
+  AxisSetup s;
+  s.flexion_axis_upper = rng.unit_vector();
+  Vec3 perp = rng.unit_vector().cross(s.flexion_axis_upper).normalized();
+  s.pronation_zero_upper =
+      s.flexion_axis_upper * std::cos(axis_angle_rad) + perp * std::sin(axis_angle_rad);
+  s.r_zero = rng.rotation();
+  s.pronation_axis_fore = s.r_zero.transpose() * s.pronation_zero_upper;
+  s.carrying_axis_upper = s.flexion_axis_upper.cross(s.pronation_zero_upper).normalized();
+  s.axis_angle_rad = axis_angle_rad;
+  return s;
+}
+
+// The model, built independently of the code under test (Eigen's AngleAxis).
+Mat3 model_rotation(const AxisSetup& s, double flex, double carry, double pro) {
+  return Eigen::AngleAxisd(flex, s.flexion_axis_upper).toRotationMatrix() *
+         Eigen::AngleAxisd(carry, s.carrying_axis_upper).toRotationMatrix() * s.r_zero *
+         Eigen::AngleAxisd(pro, s.pronation_axis_fore).toRotationMatrix();
+}
+
+void expect_in_range(const ElbowAngles& e) {
+  for (double v : {e.flexion_rad, e.pronation_rad, e.carrying_rad}) {
+    EXPECT_TRUE(std::isfinite(v));
+    EXPECT_GT(v, -kPi);
+    EXPECT_LE(v, kPi);
+  }
+}
+
+TEST(ElbowAngles, RecoversKnownAnglesOnRandomNonOrthogonalAxes) {
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    Rng rng(seed);
+    double worst = 0.0;
+    for (int i = 0; i < 2000; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+      const double flex = rng.uniform(-kPi, kPi);
+      const double pro = rng.uniform(-kPi, kPi);
+      // Carrying within +-40 deg is always on the small-|carrying| branch for axis angles 45..135.
+      const double carry = rng.uniform(-40.0, 40.0) * kRadPerDeg;
+      const Mat3 r = model_rotation(s, flex, carry, pro);
+      ElbowAngles e;
+      ASSERT_TRUE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+      expect_in_range(e);
+      worst = std::max({worst, angle_diff(e.flexion_rad, flex), angle_diff(e.pronation_rad, pro),
+                        angle_diff(e.carrying_rad, carry)});
+    }
+    EXPECT_LT(worst, kTol) << "seed " << seed;
+  }
+}
+
+TEST(ElbowAngles, IdentityRelativeToZeroGivesZero) {
+  for (uint64_t seed = 11; seed <= 15; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 200; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+      ElbowAngles e{1.0, 1.0, 1.0};
+      ASSERT_TRUE(decompose_elbow(s.r_zero, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+      EXPECT_LT(std::fabs(e.flexion_rad), 1e-12);
+      EXPECT_LT(std::fabs(e.pronation_rad), 1e-12);
+      EXPECT_LT(std::fabs(e.carrying_rad), 1e-12);
+    }
+  }
+}
+
+TEST(ElbowAngles, PureTwoDofMotionHasZeroCarrying) {
+  for (uint64_t seed = 21; seed <= 25; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 500; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(60.0, 120.0) * kRadPerDeg);
+      const double flex = rng.uniform(-0.3, 2.6);
+      const double pro = rng.uniform(-1.5, 1.5);
+      ElbowAngles e;
+      ASSERT_TRUE(decompose_elbow(model_rotation(s, flex, 0.0, pro), s.r_zero, s.flexion_axis_upper,
+                                  s.pronation_axis_fore, e));
+      EXPECT_LT(std::fabs(e.carrying_rad), kTol);
+      EXPECT_LT(angle_diff(e.flexion_rad, flex), kTol);
+      EXPECT_LT(angle_diff(e.pronation_rad, pro), kTol);
+    }
+  }
+}
+
+TEST(ElbowAngles, AnglesNearPlusMinusPi) {
+  const double eps = 1e-7;
+  const double cases[] = {kPi, -kPi, kPi - eps, -kPi + eps, kPi - 1e-12, -kPi + 1e-12};
+  for (uint64_t seed = 31; seed <= 34; ++seed) {
+    Rng rng(seed);
+    for (double big : cases) {
+      for (int which = 0; which < 2; ++which) {
+        const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+        const double other = rng.uniform(-kPi, kPi);
+        const double flex = which == 0 ? big : other;
+        const double pro = which == 0 ? other : big;
+        const double carry = rng.uniform(-0.5, 0.5);
+        ElbowAngles e;
+        ASSERT_TRUE(decompose_elbow(model_rotation(s, flex, carry, pro), s.r_zero,
+                                    s.flexion_axis_upper, s.pronation_axis_fore, e));
+        expect_in_range(e);
+        EXPECT_LT(angle_diff(e.flexion_rad, flex), kTol) << big;
+        EXPECT_LT(angle_diff(e.pronation_rad, pro), kTol) << big;
+        EXPECT_LT(angle_diff(e.carrying_rad, carry), kTol) << big;
+      }
+    }
+  }
+  EXPECT_EQ(wrap_to_pi(-kPi), kPi);
+  EXPECT_EQ(wrap_to_pi(kPi), kPi);
+  EXPECT_NEAR(wrap_to_pi(3.0 * kPi + 0.25), -kPi + 0.25, 1e-12);
+}
+
+// Any rotation decomposes (c is orthogonal to a and b'), and the returned branch has |carrying|
+// no larger than the one it was built with.
+TEST(ElbowAngles, AnyRotationRoundTripsAndSmallCarryingBranchIsChosen) {
+  for (uint64_t seed = 41; seed <= 46; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 1000; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+      ElbowAngleDecomposer dec;
+      ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
+      const double carry = rng.uniform(-kPi, kPi);
+      const Mat3 r = (i % 2 == 0) ? model_rotation(s, rng.uniform(-kPi, kPi), carry,
+                                                   rng.uniform(-kPi, kPi))
+                                  : rng.rotation();
+      ElbowAngles e;
+      ASSERT_TRUE(dec.decompose(r, e));
+      expect_in_range(e);
+      Mat3 back;
+      ASSERT_TRUE(dec.compose(e, back));
+      EXPECT_LT((back - r).cwiseAbs().maxCoeff(), kTol);
+      if (i % 2 == 0) {
+        EXPECT_LE(std::fabs(e.carrying_rad), std::fabs(carry) + 1e-12);
+      }
+    }
+  }
+}
+
+// carrying = -axis_angle or pi - axis_angle puts Q b' on +-a: flexion and pronation are coupled.
+TEST(ElbowAngles, GimbalLockStaysFiniteAndExact) {
+  for (uint64_t seed = 51; seed <= 55; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 100; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+      const double carry = (i % 2 == 0) ? -s.axis_angle_rad : kPi - s.axis_angle_rad;
+      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), carry, rng.uniform(-kPi, kPi));
+      ElbowAngleDecomposer dec;
+      ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
+      ElbowAngles e;
+      ASSERT_TRUE(dec.decompose(r, e));
+      expect_in_range(e);
+      Mat3 back;
+      ASSERT_TRUE(dec.compose(e, back));
+      EXPECT_LT((back - r).cwiseAbs().maxCoeff(), kTol);
+    }
+  }
+}
+
+TEST(ElbowAngles, NearParallelAxesAreRefusedWithoutNaN) {
+  const double refused_deg[] = {0.0, 1e-9, 1e-3, 1.0, 4.9, 175.1, 179.999, 180.0};
+  const double accepted_deg[] = {5.1, 30.0, 174.9};
+  for (uint64_t seed = 61; seed <= 65; ++seed) {
+    Rng rng(seed);
+    for (double deg : refused_deg) {
+      const AxisSetup s = make_axes(rng, deg * kRadPerDeg);
+      const Mat3 r = rng.rotation();
+      ElbowAngles e{0.125, -0.25, 0.5};
+      EXPECT_FALSE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e))
+          << deg;
+      EXPECT_EQ(e.flexion_rad, 0.125);
+      EXPECT_EQ(e.pronation_rad, -0.25);
+      EXPECT_EQ(e.carrying_rad, 0.5);
+      Mat3 out = Mat3::Constant(7.0);
+      EXPECT_FALSE(compose_elbow(e, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, out));
+      EXPECT_EQ(out, Mat3::Constant(7.0));
+    }
+    for (double deg : accepted_deg) {
+      const AxisSetup s = make_axes(rng, deg * kRadPerDeg);
+      ElbowAngles e;
+      EXPECT_TRUE(decompose_elbow(rng.rotation(), s.r_zero, s.flexion_axis_upper,
+                                  s.pronation_axis_fore, e))
+          << deg;
+      expect_in_range(e);
+    }
+  }
+}
+
+TEST(ElbowAngles, NonFiniteAndInvalidInputsAreRefused) {
+  Rng rng(71);
+  const AxisSetup s = make_axes(rng, 80.0 * kRadPerDeg);
+  const Mat3 r = model_rotation(s, 0.5, 0.05, -0.4);
+  const double bad_values[] = {std::numeric_limits<double>::quiet_NaN(),
+                               std::numeric_limits<double>::infinity(),
+                               -std::numeric_limits<double>::infinity()};
+  for (double bad : bad_values) {
+    for (int idx = 0; idx < 9; ++idx) {
+      ElbowAngles e{0.125, -0.25, 0.5};
+      Mat3 r_bad = r;
+      r_bad(idx / 3, idx % 3) = bad;
+      EXPECT_FALSE(decompose_elbow(r_bad, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+      Mat3 r0_bad = s.r_zero;
+      r0_bad(idx / 3, idx % 3) = bad;
+      EXPECT_FALSE(decompose_elbow(r, r0_bad, s.flexion_axis_upper, s.pronation_axis_fore, e));
+      if (idx < 3) {
+        Vec3 a_bad = s.flexion_axis_upper;
+        a_bad(idx) = bad;
+        EXPECT_FALSE(decompose_elbow(r, s.r_zero, a_bad, s.pronation_axis_fore, e));
+        Vec3 b_bad = s.pronation_axis_fore;
+        b_bad(idx) = bad;
+        EXPECT_FALSE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, b_bad, e));
+      }
+      EXPECT_EQ(e.flexion_rad, 0.125);
+      EXPECT_EQ(e.pronation_rad, -0.25);
+      EXPECT_EQ(e.carrying_rad, 0.5);
+    }
+    ElbowAngleDecomposer dec;
+    ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
+    Mat3 out = Mat3::Constant(3.0);
+    EXPECT_FALSE(dec.compose(ElbowAngles{bad, 0.0, 0.0}, out));
+    EXPECT_FALSE(dec.compose(ElbowAngles{0.0, bad, 0.0}, out));
+    EXPECT_FALSE(dec.compose(ElbowAngles{0.0, 0.0, bad}, out));
+    EXPECT_EQ(out, Mat3::Constant(3.0));
+  }
+  ElbowAngles e{0.125, -0.25, 0.5};
+  EXPECT_FALSE(decompose_elbow(r, s.r_zero, Vec3::Zero(), s.pronation_axis_fore, e));
+  EXPECT_FALSE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, Vec3::Zero(), e));
+  EXPECT_FALSE(decompose_elbow(r, 2.0 * s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+  EXPECT_FALSE(decompose_elbow(r, -s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+  EXPECT_FALSE(decompose_elbow(r, Mat3::Zero(), s.flexion_axis_upper, s.pronation_axis_fore, e));
+  EXPECT_FALSE(decompose_elbow(Mat3::Zero(), s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, e));
+  EXPECT_EQ(e.flexion_rad, 0.125);
+  EXPECT_EQ(e.pronation_rad, -0.25);
+  EXPECT_EQ(e.carrying_rad, 0.5);
+  // Not ready: nothing written.
+  ElbowAngleDecomposer fresh;
+  EXPECT_FALSE(fresh.ready());
+  EXPECT_FALSE(fresh.decompose(r, e));
+  EXPECT_EQ(e.flexion_rad, 0.125);
+}
+
+TEST(ElbowAngles, AxisSignFlipsNegateTheirAngles) {
+  for (uint64_t seed = 81; seed <= 86; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 300; ++i) {
+      const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), rng.uniform(-0.6, 0.6),
+                                    rng.uniform(-kPi, kPi));
+      ElbowAngles base, flip_a, flip_b;
+      ASSERT_TRUE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, base));
+      ASSERT_TRUE(decompose_elbow(r, s.r_zero, -s.flexion_axis_upper, s.pronation_axis_fore, flip_a));
+      ASSERT_TRUE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, -s.pronation_axis_fore, flip_b));
+      // a -> -a: flexion negates; c = a x b' flips too, so carrying negates; pronation unchanged.
+      EXPECT_LT(angle_diff(flip_a.flexion_rad, -base.flexion_rad), kTol);
+      EXPECT_LT(angle_diff(flip_a.carrying_rad, -base.carrying_rad), kTol);
+      EXPECT_LT(angle_diff(flip_a.pronation_rad, base.pronation_rad), kTol);
+      // b -> -b: pronation negates, carrying negates, flexion unchanged.
+      EXPECT_LT(angle_diff(flip_b.pronation_rad, -base.pronation_rad), kTol);
+      EXPECT_LT(angle_diff(flip_b.carrying_rad, -base.carrying_rad), kTol);
+      EXPECT_LT(angle_diff(flip_b.flexion_rad, base.flexion_rad), kTol);
+    }
+  }
+}
+
+TEST(ElbowAngles, NonUnitAxesAreNormalisedAndFailedSetKeepsCoefficients) {
+  Rng rng(91);
+  const AxisSetup s = make_axes(rng, 100.0 * kRadPerDeg);
+  const Mat3 r = model_rotation(s, 1.2, -0.1, 0.7);
+  ElbowAngleDecomposer dec;
+  ASSERT_TRUE(dec.set_axes(s.r_zero, 3.5 * s.flexion_axis_upper, 0.02 * s.pronation_axis_fore));
+  EXPECT_NEAR(dec.coefficients().axis_angle_rad, 100.0 * kRadPerDeg, 1e-12);
+  ElbowAngles e;
+  ASSERT_TRUE(dec.decompose(r, e));
+  EXPECT_NEAR(e.flexion_rad, 1.2, kTol);
+  EXPECT_NEAR(e.carrying_rad, -0.1, kTol);
+  EXPECT_NEAR(e.pronation_rad, 0.7, kTol);
+  // A refused update keeps the previous axes.
+  EXPECT_FALSE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.r_zero.transpose() * s.flexion_axis_upper));
+  ElbowAngles e2;
+  ASSERT_TRUE(dec.decompose(r, e2));
+  EXPECT_EQ(e2.flexion_rad, e.flexion_rad);
+  EXPECT_EQ(e2.pronation_rad, e.pronation_rad);
+  EXPECT_EQ(e2.carrying_rad, e.carrying_rad);
+}
+
+TEST(ElbowAngles, DecomposeDoesNotAllocate) {
+  Rng rng(101);
+  const AxisSetup s = make_axes(rng, 85.0 * kRadPerDeg);
+  ElbowAngleDecomposer dec;
+  ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
+  Mat3 rs[64];
+  for (Mat3& m : rs) m = rng.rotation();
+  ElbowAngles e;
+  double sum = 0.0;
+  const long before = g_allocations.load();
+  for (int i = 0; i < 10000; ++i) {
+    if (dec.decompose(rs[i % 64], e)) sum += e.flexion_rad;
+  }
+  const long after = g_allocations.load();
+  EXPECT_EQ(after, before);
+  EXPECT_TRUE(std::isfinite(sum));
+}
+
+}  // namespace
+}  // namespace elbowcal
