@@ -1,0 +1,657 @@
+// elbow-replay: runs the core (ElbowTracker) tick by tick over a recording CSV and writes the output
+// CSV (or JSON lines), streaming in constant memory. Summary on stderr, optionally as JSON.
+// Usage and formats: docs/replay.md.
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <concepts>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <vector>
+
+#include "elbowcal/recording/output_csv.hpp"
+#include "elbowcal/recording/recording_reader.hpp"
+#include "elbowcal/tracker.hpp"
+
+namespace {
+
+using namespace elbowcal;
+using namespace elbowcal::recording;
+
+constexpr int kExitOk = 0;
+constexpr int kExitInput = 1;
+constexpr int kExitUsage = 2;
+
+/// Rows read ahead to estimate the sample rate (median of up to kRateProbeRows-1 differences).
+constexpr std::size_t kRateProbeRows = 101;
+/// Used when the recording has fewer than two finite timestamps [Hz].
+constexpr double kDefaultSampleRate_hz = 100.0;
+/// Axis error threshold for "axes within truth" [deg].
+constexpr double kAxisWithin_deg = 2.0;
+/// Angle RMSE is also reported from this long after motion onset [s].
+constexpr double kSettledAfterOnset_s = 10.0;
+
+constexpr const char* kUsage =
+    "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
+    "                    [--json] [--quiet] [--summary-json FILE]\n"
+    "  INPUT.csv            recording CSV, '-' for stdin\n"
+    "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
+    "  --side left|right    arm side, selects the pronation sign (default right)\n"
+    "  --heading 6d|9d|auto relative heading source (default: auto with magnetometer columns, else 6d)\n"
+    "  --json               newline-delimited JSON instead of CSV\n"
+    "  --quiet              no summary on stderr (errors are still printed)\n"
+    "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
+    "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
+
+enum class HeadingMode : uint8_t { six_d, nine_d, automatic };
+const char* to_string(HeadingMode m) {
+  switch (m) {
+    case HeadingMode::six_d: return "6d";
+    case HeadingMode::nine_d: return "9d";
+    case HeadingMode::automatic: return "auto";
+  }
+  return "?";
+}
+
+struct Options {
+  std::string input;
+  std::string output;  ///< empty: stdout
+  ArmSide side = ArmSide::right;
+  bool heading_given = false;
+  HeadingMode heading = HeadingMode::automatic;
+  bool json = false;
+  bool quiet = false;
+  std::string summary_json;  ///< empty: none
+};
+
+int usage_error(const std::string& message) {
+  std::fprintf(stderr, "elbow-replay: %s\n%s", message.c_str(), kUsage);
+  return kExitUsage;
+}
+
+/// Returns -1 on success, else the exit code.
+int parse_args(int argc, char** argv, Options& opt) {
+  bool have_input = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view arg = argv[i];
+    auto value = [&](const char* name, std::string& out) -> bool {
+      if (i + 1 >= argc) return false;
+      out = argv[++i];
+      (void)name;
+      return true;
+    };
+    std::string v;
+    if (arg == "-h" || arg == "--help") {
+      std::fputs(kUsage, stdout);
+      return kExitOk;
+    } else if (arg == "-o" || arg == "--output") {
+      if (!value("-o", v) || v.empty()) return usage_error("-o needs a file name");
+      if (!opt.output.empty()) return usage_error("-o given twice");
+      opt.output = v;
+    } else if (arg == "--side") {
+      if (!value("--side", v)) return usage_error("--side needs left or right");
+      if (v == "left") {
+        opt.side = ArmSide::left;
+      } else if (v == "right") {
+        opt.side = ArmSide::right;
+      } else {
+        return usage_error("--side must be left or right, not \"" + v + "\"");
+      }
+    } else if (arg == "--heading") {
+      if (!value("--heading", v)) return usage_error("--heading needs 6d, 9d or auto");
+      if (v == "6d") {
+        opt.heading = HeadingMode::six_d;
+      } else if (v == "9d") {
+        opt.heading = HeadingMode::nine_d;
+      } else if (v == "auto") {
+        opt.heading = HeadingMode::automatic;
+      } else {
+        return usage_error("--heading must be 6d, 9d or auto, not \"" + v + "\"");
+      }
+      opt.heading_given = true;
+    } else if (arg == "--json") {
+      opt.json = true;
+    } else if (arg == "--quiet" || arg == "-q") {
+      opt.quiet = true;
+    } else if (arg == "--summary-json") {
+      if (!value("--summary-json", v) || v.empty()) return usage_error("--summary-json needs a file name");
+      opt.summary_json = v;
+    } else if (arg.size() > 1 && arg.front() == '-') {
+      return usage_error("unknown option \"" + std::string(arg) + "\"");
+    } else {
+      if (have_input) return usage_error("more than one input file");
+      opt.input = std::string(arg);
+      have_input = true;
+    }
+  }
+  if (!have_input) return usage_error("no input file");
+  if (!opt.output.empty() && opt.output == opt.summary_json) {
+    return usage_error("-o and --summary-json name the same file");
+  }
+  return -1;
+}
+
+/// Opens a new file for writing; refuses to replace an existing one (O_EXCL via "wx").
+std::FILE* create_new(const std::string& path, std::string& error) {
+  std::FILE* f = std::fopen(path.c_str(), "wx");
+  if (!f) {
+    if (errno == EEXIST) {
+      error = path + ": exists; elbow-replay never overwrites a file (remove it or choose another)";
+    } else {
+      error = path + ": cannot create: " + std::strerror(errno);
+    }
+  }
+  return f;
+}
+
+// Heading fields (issue 6) are copied from TrackerOutput as soon as the tracker has them.
+template <class O>
+concept HasHeadingOffset = requires(const O& o) {
+  { o.heading_offset_deg } -> std::convertible_to<double>;
+};
+template <class O>
+concept HasHeadingValid = requires(const O& o) {
+  { o.heading_valid } -> std::convertible_to<bool>;
+};
+template <class O>
+concept HasNumericHeadingRating = requires(const O& o) {
+  requires std::is_arithmetic_v<std::remove_cvref_t<decltype(o.heading_rating)>>;
+};
+template <class O>
+concept HasLabelHeadingRating = requires(const O& o) {
+  { to_string(o.heading_rating) } -> std::convertible_to<const char*>;
+};
+
+template <class O>
+void copy_heading(const O& out, OutputRecord& record) {
+  if constexpr (HasHeadingOffset<O>) {
+    bool valid = std::isfinite(static_cast<double>(out.heading_offset_deg));
+    if constexpr (HasHeadingValid<O>) valid = valid && out.heading_valid;
+    record.heading_valid = valid;
+    record.heading_offset_deg = static_cast<double>(out.heading_offset_deg);
+  }
+  if constexpr (HasNumericHeadingRating<O>) {
+    record.heading_rating_valid = true;
+    record.heading_rating = static_cast<double>(out.heading_rating);
+  } else if constexpr (HasLabelHeadingRating<O>) {
+    record.heading_rating_label = to_string(out.heading_rating);
+  }
+}
+constexpr bool kTrackerHasHeading = HasHeadingOffset<TrackerOutput>;
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Summary JSON helpers: numbers in the shortest round-trip form, null when absent or non-finite.
+struct JsonObject {
+  std::string text = "{";
+  bool first = true;
+  void key(const char* k) {
+    if (!first) text += ',';
+    first = false;
+    text += '"';
+    text += k;
+    text += "\":";
+  }
+  void number(const char* k, double v) {
+    key(k);
+    if (!append_shortest(text, v)) text += "null";
+  }
+  void number_or_null(const char* k, bool valid, double v) {
+    key(k);
+    if (!valid || !append_shortest(text, v)) text += "null";
+  }
+  void integer(const char* k, uint64_t v) {
+    key(k);
+    text += std::to_string(v);
+  }
+  void boolean(const char* k, bool v) {
+    key(k);
+    text += v ? "true" : "false";
+  }
+  void string(const char* k, const std::string& v) {
+    key(k);
+    text += '"';
+    for (const char c : v) {
+      const auto u = static_cast<unsigned char>(c);
+      if (c == '"' || c == '\\') {
+        text += '\\';
+        text += c;
+      } else if (u < 0x20) {
+        char buf[8];
+        std::snprintf(buf, sizeof buf, "\\u%04x", u);
+        text += buf;
+      } else {
+        text += c;
+      }
+    }
+    text += '"';
+  }
+  void vec(const char* k, bool valid, const Vec3& v) {
+    key(k);
+    if (!valid || !v.allFinite()) {
+      text += "null";
+      return;
+    }
+    text += '[';
+    for (int i = 0; i < 3; ++i) {
+      if (i) text += ',';
+      append_shortest(text, v[i]);
+    }
+    text += ']';
+  }
+  void raw(const char* k, const std::string& json) {
+    key(k);
+    text += json;
+  }
+  std::string done() { return text + "}"; }
+};
+
+std::string fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+std::string fmt_vec(const Vec3& v) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "[%.6f, %.6f, %.6f]", v.x(), v.y(), v.z());
+  return buf;
+}
+
+/// Accuracy of one angle over a set of rows.
+struct AngleAccuracy {
+  ErrorStats flexion;
+  ErrorStats pronation;
+  uint64_t rows = 0;              ///< rows in the set with truth (including rows without angles)
+  uint64_t rows_with_angles = 0;  ///< of those, rows with valid angles
+};
+
+class Replay {
+ public:
+  explicit Replay(const Options& opt) : opt_(opt) {}
+  int run();
+
+ private:
+  int input_error(const std::string& message);
+  void process(const RecordingRow& row);
+  void print_summary() const;
+  std::string summary_json() const;
+  void add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const TrackerOutput& out) const;
+
+  const Options& opt_;
+  std::unique_ptr<RecordingReader> reader_;
+  std::unique_ptr<ElbowTracker> tracker_;
+  std::unique_ptr<OutputCsvWriter> writer_;
+  std::FILE* out_file_ = nullptr;
+  std::FILE* summary_file_ = nullptr;
+  HeadingMode heading_ = HeadingMode::six_d;
+  double sample_rate_hz_ = kDefaultSampleRate_hz;
+  std::size_t rate_differences_ = 0;
+  TrackerOutput last_out_;
+  bool have_last_out_ = false;
+  TrackerOutput last_axes_out_;  ///< last output with axes_valid
+  bool have_axes_ = false;
+  // Truth
+  bool have_truth_axes_ = false;
+  Vec3 last_flexion_axis_true_ = Vec3::UnitX();
+  Vec3 last_pronation_axis_true_ = Vec3::UnitX();
+  bool have_flexion_axis_true_ = false;
+  bool have_pronation_axis_true_ = false;
+  AxisConvergence axis_convergence_{kAxisWithin_deg};
+  bool have_truth_angles_ = false;
+  AngleAccuracy tracking_accuracy_;   ///< rows with state tracking and valid angles
+  AngleAccuracy settled_accuracy_;    ///< rows from kSettledAfterOnset_s after motion onset
+  double first_t_s_ = 0.0;
+  double last_t_s_ = 0.0;
+  bool have_t_ = false;
+};
+
+int Replay::input_error(const std::string& message) {
+  std::fprintf(stderr, "elbow-replay: %s\n", message.c_str());
+  // An output that stops at an error is not a result: remove the files this run created, so the
+  // output exists exactly when the run succeeded (and a re-run is not refused).
+  if (out_file_) {
+    std::fclose(out_file_);
+    out_file_ = nullptr;
+    std::remove(opt_.output.c_str());
+  }
+  if (summary_file_) {
+    std::fclose(summary_file_);
+    summary_file_ = nullptr;
+    std::remove(opt_.summary_json.c_str());
+  }
+  return kExitInput;
+}
+
+void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const TrackerOutput& out) const {
+  if (!row.has_flexion_true && !row.has_pronation_true) return;
+  ++acc.rows;
+  if (!out.angles_valid) return;
+  ++acc.rows_with_angles;
+  if (row.has_flexion_true) acc.flexion.add(wrap_deg(out.flexion_deg - row.flexion_true_deg));
+  if (row.has_pronation_true) acc.pronation.add(wrap_deg(out.pronation_deg - row.pronation_true_deg));
+}
+
+void Replay::process(const RecordingRow& row) {
+  OutputRecord record;
+  if (row.t_finite) {
+    if (!have_t_) first_t_s_ = row.sample.t_s;
+    have_t_ = true;
+    last_t_s_ = row.sample.t_s;
+  }
+  if (row.sample_finite) {
+    const TrackerOutput out = tracker_->tick(row.sample);
+    record.tracker = out;
+    copy_heading(out, record);
+    last_out_ = out;
+    have_last_out_ = true;
+    if (out.axes_valid) {
+      last_axes_out_ = out;
+      have_axes_ = true;
+    }
+
+    if (row.has_flexion_axis_true) {
+      last_flexion_axis_true_ = row.flexion_axis_true_upper;
+      have_flexion_axis_true_ = true;
+    }
+    if (row.has_pronation_axis_true) {
+      last_pronation_axis_true_ = row.pronation_axis_true_fore;
+      have_pronation_axis_true_ = true;
+    }
+    if (have_truth_axes_) {
+      const double flex_err = have_flexion_axis_true_
+                                  ? axis_error_deg(out.flexion_axis_upper, last_flexion_axis_true_) : 0.0;
+      const double pro_err = have_pronation_axis_true_
+                                 ? axis_error_deg(out.pronation_axis_fore, last_pronation_axis_true_) : 0.0;
+      axis_convergence_.add(out.t_s, out.axes_valid, flex_err, pro_err);
+    }
+    if (have_truth_angles_) {
+      if (out.angles_valid && out.state == TrackerState::tracking) {
+        add_accuracy(tracking_accuracy_, row, out);
+      }
+      const TrackerSummary& s = tracker_->summary();
+      if (s.motion_started && out.t_s >= s.motion_onset_t_s + kSettledAfterOnset_s) {
+        add_accuracy(settled_accuracy_, row, out);
+      }
+    }
+  } else {
+    // Skipped: the estimator never sees it; the row keeps the last state, without angles.
+    if (have_last_out_) record.tracker = last_out_;
+    copy_heading(record.tracker, record);
+    record.tracker.t_s = row.sample.t_s;
+    record.t_valid = row.t_finite;
+    record.tracker.angles_valid = false;
+    record.tracker.quality = 0.0;
+    record.tracker.hold = HoldReason::bad_sample;
+  }
+  writer_->write(record);
+}
+
+int Replay::run() {
+  std::string error;
+  if (!opt_.output.empty()) {
+    out_file_ = create_new(opt_.output, error);
+    if (!out_file_) return input_error(error);
+  }
+  if (!opt_.summary_json.empty()) {
+    summary_file_ = create_new(opt_.summary_json, error);
+    if (!summary_file_) return input_error(error);
+  }
+  reader_ = RecordingReader::open(opt_.input, error);
+  if (!reader_) return input_error(error);
+  if (reader_->read_header() == ReadStatus::error) return input_error(reader_->error());
+
+  const RecordingLayout& layout = reader_->layout();
+  const bool has_mag = layout.has_mag_upper && layout.has_mag_fore;
+  if (opt_.heading_given) {
+    heading_ = opt_.heading;
+    if (heading_ == HeadingMode::nine_d && !has_mag) {
+      return input_error(reader_->display_name() + ":" + std::to_string(layout.header_line) +
+                         ": --heading 9d needs magnetometer columns mag1_x..z and mag2_x..z");
+    }
+  } else {
+    heading_ = has_mag ? HeadingMode::automatic : HeadingMode::six_d;
+  }
+  have_truth_axes_ = layout.has_flexion_axis_true || layout.has_pronation_axis_true;
+  have_truth_angles_ = layout.has_flexion_true || layout.has_pronation_true;
+
+  // Read ahead a bounded number of rows for the sample rate: median of consecutive differences of
+  // finite timestamps (robust to a few dropped or skipped samples).
+  std::vector<RecordingRow> ahead;
+  ahead.reserve(kRateProbeRows);
+  bool ended = false;
+  while (ahead.size() < kRateProbeRows) {
+    RecordingRow row;
+    const ReadStatus status = reader_->next(row);
+    if (status == ReadStatus::error) return input_error(reader_->error());
+    if (status == ReadStatus::end) {
+      ended = true;
+      break;
+    }
+    ahead.push_back(row);
+  }
+  if (ahead.empty()) {
+    return input_error(reader_->display_name() + ":" + std::to_string(reader_->line()) +
+                       ": no data rows after the header");
+  }
+  std::vector<double> differences;
+  for (std::size_t i = 1; i < ahead.size(); ++i) {
+    if (ahead[i].t_finite && ahead[i - 1].t_finite) {
+      differences.push_back(ahead[i].sample.t_s - ahead[i - 1].sample.t_s);
+    }
+  }
+  rate_differences_ = differences.size();
+  if (!differences.empty()) sample_rate_hz_ = 1.0 / median(differences);
+
+  TrackerParams params;
+  params.sample_rate_hz = sample_rate_hz_;
+  params.side = opt_.side;
+  tracker_ = std::make_unique<ElbowTracker>(params);
+
+  writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
+                                              opt_.json ? OutputFormat::json_lines : OutputFormat::csv);
+  writer_->write_header();
+  for (const RecordingRow& row : ahead) process(row);
+  ahead.clear();
+  ahead.shrink_to_fit();
+  if (!ended) {
+    RecordingRow row;
+    for (;;) {
+      const ReadStatus status = reader_->next(row);
+      if (status == ReadStatus::error) return input_error(reader_->error());
+      if (status == ReadStatus::end) break;
+      process(row);
+    }
+  }
+  if (!writer_->finish()) {
+    return input_error((opt_.output.empty() ? std::string("<stdout>") : opt_.output) +
+                       ": write error: " + std::strerror(errno));
+  }
+  if (out_file_) {
+    const int rc = std::fclose(out_file_);
+    out_file_ = nullptr;
+    if (rc != 0) {
+      std::fprintf(stderr, "elbow-replay: %s: write error: %s\n", opt_.output.c_str(), std::strerror(errno));
+      std::remove(opt_.output.c_str());
+      return input_error("output removed");
+    }
+  }
+  if (!opt_.quiet) print_summary();
+  if (summary_file_) {
+    const std::string json = summary_json() + "\n";
+    const bool ok = std::fwrite(json.data(), 1, json.size(), summary_file_) == json.size();
+    const int rc = std::fclose(summary_file_);
+    summary_file_ = nullptr;
+    if (!ok || rc != 0) {
+      std::remove(opt_.summary_json.c_str());
+      std::fprintf(stderr, "elbow-replay: %s: write error\n", opt_.summary_json.c_str());
+      return kExitInput;
+    }
+  }
+  return kExitOk;
+}
+
+void Replay::print_summary() const {
+  const TrackerSummary& s = tracker_->summary();
+  const std::string& name = reader_->display_name();
+  auto line = [](const std::string& text) { std::fprintf(stderr, "%s\n", text.c_str()); };
+  line("elbow-replay summary for " + name + ":");
+  line("  samples:          " + std::to_string(reader_->rows()) + " rows, " + std::to_string(s.ticks) +
+       " ticks, t " + fmt("%.3f", first_t_s_) + " .. " + fmt("%.3f", last_t_s_) + " s");
+  line("  sample rate:      " + fmt("%.3f", sample_rate_hz_) + " Hz" +
+       (rate_differences_ ? " (median of the first " + std::to_string(rate_differences_) + " time differences)"
+                          : std::string(" (default: fewer than two timestamps)")));
+  std::string skipped = "  skipped NaN rows: " + std::to_string(reader_->skipped_rows());
+  if (reader_->skipped_rows()) skipped += " (first at line " + std::to_string(reader_->first_skipped_line()) + ")";
+  if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
+  line(skipped);
+  line(std::string("  heading:          ") + to_string(heading_) +
+       (kTrackerHasHeading ? "" : " (accepted; this tracker has no heading mode yet)"));
+  line(std::string("  side:             ") + (opt_.side == ArmSide::left ? "left" : "right"));
+  line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
+  line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
+  std::string conv = "  axes converged:   ";
+  if (s.converged) {
+    conv += "t = " + fmt("%.3f", s.converged_t_s) + " s";
+    if (s.motion_started) conv += " (" + fmt("%.3f", s.converged_t_s - s.motion_onset_t_s) + " s after motion onset)";
+  } else {
+    conv += "not converged";
+  }
+  line(conv);
+  line(std::string("  final state:      ") + (have_last_out_ ? to_string(last_out_.state) : "none") +
+       (have_last_out_ ? " (quality " + fmt("%.4f", last_out_.quality) + ")" : std::string()));
+  if (have_axes_) {
+    line("  flexion axis:     " + fmt_vec(last_axes_out_.flexion_axis_upper) + " (IMU1 frame)");
+    line("  pronation axis:   " + fmt_vec(last_axes_out_.pronation_axis_fore) + " (IMU2 frame)");
+  } else {
+    line("  axes:             no estimate");
+  }
+  if (have_truth_axes_) {
+    std::string err = "  axis error:       ";
+    if (!have_axes_) {
+      err += "no estimate";
+    } else {
+      if (have_flexion_axis_true_) {
+        err += "flexion " + fmt("%.3f", axis_error_deg(last_axes_out_.flexion_axis_upper, last_flexion_axis_true_)) + " deg";
+      }
+      if (have_pronation_axis_true_) {
+        if (have_flexion_axis_true_) err += ", ";
+        err += "pronation " + fmt("%.3f", axis_error_deg(last_axes_out_.pronation_axis_fore, last_pronation_axis_true_)) + " deg";
+      }
+    }
+    line(err);
+    std::string within = "  axes within 2 deg: ";
+    if (axis_convergence_.within_now()) {
+      within += "from t = " + fmt("%.3f", axis_convergence_.since_t_s()) + " s";
+      if (s.motion_started) {
+        within += " (" + fmt("%.3f", std::max(0.0, axis_convergence_.since_t_s() - s.motion_onset_t_s)) +
+                  " s after motion onset)";
+      }
+      within += " to the end";
+    } else {
+      within += "never (not within at the end)";
+    }
+    line(within);
+  }
+  if (have_truth_angles_) {
+    auto report = [&](const char* label, const AngleAccuracy& a) {
+      std::string text = std::string("  ") + label + std::to_string(a.rows_with_angles) + " of " +
+                         std::to_string(a.rows) + " rows with angles";
+      if (a.flexion.count()) {
+        text += "; flexion RMSE " + fmt("%.3f", a.flexion.rmse_deg()) + " deg (max " +
+                fmt("%.3f", a.flexion.max_abs_deg()) + ")";
+      }
+      if (a.pronation.count()) {
+        text += "; pronation RMSE " + fmt("%.3f", a.pronation.rmse_deg()) + " deg (max " +
+                fmt("%.3f", a.pronation.max_abs_deg()) + ")";
+      }
+      line(text);
+    };
+    report("angles, tracking rows: ", tracking_accuracy_);
+    report("angles, onset+10 s on: ", settled_accuracy_);
+  }
+}
+
+std::string Replay::summary_json() const {
+  const TrackerSummary& s = tracker_->summary();
+  JsonObject j;
+  j.string("input", reader_->display_name());
+  j.integer("samples", reader_->rows());
+  j.integer("ticks", s.ticks);
+  j.number("t_first_s", first_t_s_);
+  j.number("t_last_s", last_t_s_);
+  j.number("sample_rate_hz", sample_rate_hz_);
+  j.integer("sample_rate_differences", rate_differences_);
+  j.integer("skipped_nan_rows", reader_->skipped_rows());
+  j.key("first_skipped_line");
+  j.text += reader_->skipped_rows() ? std::to_string(reader_->first_skipped_line()) : "null";
+  j.integer("tracker_skipped_samples", s.skipped_samples);
+  j.string("heading", to_string(heading_));
+  j.boolean("heading_wired", kTrackerHasHeading);
+  j.string("side", opt_.side == ArmSide::left ? "left" : "right");
+  j.boolean("zero_pose_taken", s.zero_pose_taken);
+  j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
+  j.boolean("motion_started", s.motion_started);
+  j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
+  j.boolean("converged", s.converged);
+  j.number_or_null("converged_t_s", s.converged, s.converged_t_s);
+  j.number_or_null("converged_after_onset_s", s.converged && s.motion_started,
+                   s.converged_t_s - s.motion_onset_t_s);
+  j.key("final_state");
+  j.text += have_last_out_ ? std::string("\"") + to_string(last_out_.state) + "\"" : "null";
+  j.number_or_null("final_quality", have_last_out_, last_out_.quality);
+  j.boolean("axes_valid", have_axes_);
+  j.vec("flexion_axis", have_axes_, last_axes_out_.flexion_axis_upper);
+  j.vec("pronation_axis", have_axes_, last_axes_out_.pronation_axis_fore);
+  if (have_truth_axes_) {
+    JsonObject t;
+    t.number_or_null("flexion_axis_error_deg", have_axes_ && have_flexion_axis_true_,
+                     axis_error_deg(last_axes_out_.flexion_axis_upper, last_flexion_axis_true_));
+    t.number_or_null("pronation_axis_error_deg", have_axes_ && have_pronation_axis_true_,
+                     axis_error_deg(last_axes_out_.pronation_axis_fore, last_pronation_axis_true_));
+    t.number("threshold_deg", kAxisWithin_deg);
+    t.boolean("within", axis_convergence_.within_now());
+    t.number_or_null("within_since_t_s", axis_convergence_.within_now(), axis_convergence_.since_t_s());
+    t.number_or_null("within_after_onset_s", axis_convergence_.within_now() && s.motion_started,
+                     std::max(0.0, axis_convergence_.since_t_s() - s.motion_onset_t_s));
+    j.raw("truth_axes", t.done());
+  } else {
+    j.raw("truth_axes", "null");
+  }
+  if (have_truth_angles_) {
+    auto accuracy = [](const AngleAccuracy& a) {
+      JsonObject o;
+      o.integer("rows", a.rows);
+      o.integer("rows_with_angles", a.rows_with_angles);
+      o.number_or_null("flexion_rmse_deg", a.flexion.count() > 0, a.flexion.rmse_deg());
+      o.number_or_null("flexion_max_abs_deg", a.flexion.count() > 0, a.flexion.max_abs_deg());
+      o.number_or_null("pronation_rmse_deg", a.pronation.count() > 0, a.pronation.rmse_deg());
+      o.number_or_null("pronation_max_abs_deg", a.pronation.count() > 0, a.pronation.max_abs_deg());
+      return o.done();
+    };
+    JsonObject t;
+    t.raw("tracking", accuracy(tracking_accuracy_));
+    t.number("settled_after_onset_s", kSettledAfterOnset_s);
+    t.raw("settled", accuracy(settled_accuracy_));
+    j.raw("truth_angles", t.done());
+  } else {
+    j.raw("truth_angles", "null");
+  }
+  return j.done();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  const int rc = parse_args(argc, argv, opt);
+  if (rc >= 0) return rc;
+  Replay replay(opt);
+  return replay.run();
+}
