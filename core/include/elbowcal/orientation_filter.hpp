@@ -1,0 +1,637 @@
+// OrientationFilter<T>: 6D/9D IMU orientation filter with gyro-bias estimation, rest detection,
+// acceleration-tolerant inclination correction and magnetic-disturbance rejection.
+//
+// The ideas follow VQF (Laidig & Seel, Information Fusion 2023), re-derived for a fixed-point friendly
+// implementation (see docs/filter.md):
+//   q = q_heading (x) q_incl (x) q_gyr                              (sensor -> ENU)
+//   - q_gyr: pure strapdown integration of (gyr - bias), sensor -> "almost inertial" frame I;
+//   - the accelerometer, rotated into I, is low-pass filtered there (two first-order stages);
+//     because I does not rotate with the sensor, the low-pass removes linear acceleration without
+//     lagging the orientation; q_incl rotates the filtered vector exactly onto +z each sample;
+//   - the correction q_incl needs per sample is the drift of I, i.e. the gyro bias seen through the
+//     (low-passed) rotation matrix: an integrator on it estimates the bias during motion;
+//   - at rest the bias is the low-passed gyro;
+//   - q_heading is a rotation about z from the magnetometer's horizontal direction, with the field's
+//     norm and dip compared to a reference to reject disturbances.
+// Every update is trig- and exp-free: the gyro increment is a polynomial in |w T/2|^2, corrections use
+// half-angle identities, and all filter gains are precomputed from the sample period.
+//
+// The arithmetic is templated on the scalar T (double, float, Fixed<24>); the public API takes and
+// returns doubles. No heap, no exceptions; non-finite inputs are ignored; the state never holds NaN.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "elbowcal/fixed_point.hpp"
+#include "elbowcal/types.hpp"
+
+namespace elbowcal {
+
+/// Tunable parameters. Units in the names; every default is the one used for docs/filter-accuracy.md.
+struct OrientationFilterParams {
+  /// Time constant of the inertial-frame accelerometer low-pass (sum of both stages) [s]. Larger:
+  /// more tolerance to linear acceleration, slower inclination convergence. Default 3.0.
+  double tau_acc_s = 3.0;
+  /// Time constant of the magnetometer heading correction [s]. Default 9.0.
+  double tau_mag_s = 9.0;
+
+  /// Estimate the gyro bias during motion from the inclination correction. Default true.
+  bool motion_bias_estimation = true;
+  /// Estimate the gyro bias at rest from the low-passed gyro. Default true.
+  bool rest_bias_estimation = true;
+  /// Detect and reject magnetic disturbances. Default true.
+  bool mag_disturbance_rejection = true;
+
+  /// Initial standard deviation of the bias estimate [rad/s]; also the bound of its uncertainty.
+  /// Default 0.5 deg/s.
+  double bias_sigma_init_rad_s = 0.5 * kRadPerDeg;
+  /// Time in which the bias uncertainty grows by bias_sigma_motion_rad_s when unobserved [s].
+  /// Default 100.
+  double bias_forgetting_time_s = 100.0;
+  /// Noise of the bias seen through the inclination correction during motion [rad/s]. Default 0.1 deg/s.
+  double bias_sigma_motion_rad_s = 0.1 * kRadPerDeg;
+  /// Noise of the low-passed gyro as a bias measurement at rest [rad/s]. Default 0.03 deg/s.
+  double bias_sigma_rest_rad_s = 0.03 * kRadPerDeg;
+  /// Bias estimate is clipped to +- this per axis [rad/s]. Default 2 deg/s.
+  double bias_max_rad_s = 2.0 * kRadPerDeg;
+
+  /// Low-pass time constant of the rest detector's gyro and accelerometer signals [s]. Default 0.5.
+  double rest_filter_tau_s = 0.5;
+  /// Minimum duration of the rest condition before rest is declared [s]. Default 1.5.
+  double rest_min_s = 1.5;
+  /// Rest: |low-passed gyro| below this [rad/s]. Default 2 deg/s.
+  double rest_gyr_th_rad_s = 2.0 * kRadPerDeg;
+  /// Rest: |acc - low-passed acc| below this [m/s^2]. Default 0.5.
+  double rest_acc_th_m_s2 = 0.5;
+
+  /// Low-pass time constant of the measured field norm and dip [s]. Default 0.05.
+  double mag_current_tau_s = 0.05;
+  /// Time constant with which the reference norm/dip follow an undisturbed field [s]. Default 20.
+  double mag_ref_tau_s = 20.0;
+  /// Disturbed when |norm - ref| exceeds this fraction of the reference norm [1]. Default 0.1.
+  double mag_norm_th = 0.1;
+  /// Disturbed when the dip angle differs from the reference by more than this [deg]. Default 10.
+  double mag_dip_th_deg = 10.0;
+  /// A consistent new field seen this long during motion replaces the reference [s]. Default 20.
+  double mag_new_time_s = 20.0;
+  /// Same, before the first reference has been confirmed [s]. Default 5.
+  double mag_new_first_time_s = 5.0;
+  /// Only samples with |gyr - bias| above this count towards a new reference [rad/s]. Default 20 deg/s.
+  double mag_new_min_gyr_rad_s = 20.0 * kRadPerDeg;
+  /// The field must match the reference this long before it is used again [s]. Default 0.5.
+  double mag_min_undisturbed_s = 0.5;
+  /// After this long of rejection the field is used anyway, with a reduced gain [s]. Default 60.
+  double mag_max_rejection_s = 60.0;
+  /// Gain divisor for such forced use, and the rate at which the rejection time recovers [1]. Default 2.
+  double mag_rejection_factor = 2.0;
+};
+
+namespace filter_detail {
+
+template <class T>
+struct V3 {
+  T x{}, y{}, z{};
+};
+
+template <class T>
+struct Q4 {
+  T w{}, x{}, y{}, z{};
+};
+
+template <class T>
+inline T dot(const V3<T>& a, const V3<T>& b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+template <class T>
+inline Q4<T> mul(const Q4<T>& a, const Q4<T>& b) {
+  return {a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z, a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+          a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x, a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w};
+}
+
+/// v' = q v q*, as v + w t + u x t with t = 2 u x v (15 multiplications).
+template <class T>
+inline V3<T> rotate(const Q4<T>& q, const V3<T>& v) {
+  const T tx = (q.y * v.z - q.z * v.y) + (q.y * v.z - q.z * v.y);
+  const T ty = (q.z * v.x - q.x * v.z) + (q.z * v.x - q.x * v.z);
+  const T tz = (q.x * v.y - q.y * v.x) + (q.x * v.y - q.y * v.x);
+  return {v.x + q.w * tx + (q.y * tz - q.z * ty), v.y + q.w * ty + (q.z * tx - q.x * tz),
+          v.z + q.w * tz + (q.x * ty - q.y * tx)};
+}
+
+/// One Newton step towards unit norm, for quaternions already within ~1e-3 of unit length:
+/// q *= (3 - |q|^2) / 2. The residual error is quadratic in the deviation; no sqrt, no division.
+template <class T>
+inline void renormalize_near_unit(Q4<T>& q, T three, T half) {
+  const T n2 = q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z;
+  const T f = (three - n2) * half;
+  q = {q.w * f, q.x * f, q.y * f, q.z * f};
+}
+
+/// First-order low-pass step: state += k (input - state).
+template <class T>
+inline void lowpass(T& state, T input, T k) {
+  state = state + k * (input - state);
+}
+template <class T>
+inline void lowpass(V3<T>& state, const V3<T>& input, T k) {
+  lowpass(state.x, input.x, k);
+  lowpass(state.y, input.y, k);
+  lowpass(state.z, input.z, k);
+}
+
+}  // namespace filter_detail
+
+/// Gains and thresholds derived from the parameters and the sample period (constructor only).
+template <class T>
+struct OrientationFilterCoefficients {
+  double sample_period_s = 0.01;  ///< [s]
+  T half_period_s{};              ///< T/2 [s]
+  T k_acc_stage{};                ///< per-stage gain of the inertial-frame accelerometer low-pass [1]
+  uint32_t acc_init_samples = 0;  ///< samples of averaging start-up (tau_acc / T) [samples]
+  T k_rest_lp{};                  ///< rest detector low-pass gain [1]
+  T rest_gyr_th2{};               ///< squared gyro threshold [(rad/s)^2]
+  T rest_acc_th2{};               ///< squared accelerometer threshold [g^2]
+  uint32_t rest_min_samples = 0;  ///< [samples]
+  // The bias Kalman filter works in scaled units: bias * kBiasScale [rad/s], variances * kBiasScale^2.
+  T bias_p_init{};                ///< initial and maximum variance, scaled [(rad/s)^2]
+  T bias_p_growth{};              ///< variance added per sample, scaled [(rad/s)^2]
+  T bias_r_motion{};              ///< measurement variance during motion, scaled [(rad/s)^2]
+  T bias_r_rest{};                ///< measurement variance at rest, scaled [(rad/s)^2]
+  /// Cube root of 2 kBiasScale / T: applied three times, turns a correction quaternion component into
+  /// a scaled rate [rad/s] while every intermediate stays within the fixed-point range [1/s^(1/3)].
+  T rate_scale_cbrt{};
+  T bias_max_scaled{};            ///< bias clip, scaled by kBiasScale [rad/s]
+  T bias_step_max{};              ///< clip of the correction's half angle used for bias [rad]
+  T k_mag{};                      ///< heading correction gain [1]
+  uint32_t mag_init_samples = 0;  ///< samples of averaging start-up (tau_mag / T) [samples]
+  T k_mag_current{};              ///< field norm/dip low-pass gain [1]
+  T k_mag_ref{};                  ///< reference norm/dip low-pass gain [1]
+  T mag_norm_th{};                ///< relative norm threshold [1]
+  T mag_dip_th{};                 ///< threshold on the difference of sin(dip) [1]
+  uint32_t mag_new_samples = 0;        ///< [samples]
+  uint32_t mag_new_first_samples = 0;  ///< [samples]
+  T mag_new_min_gyr2{};                ///< [(rad/s)^2]
+  uint32_t mag_min_undisturbed_samples = 0;  ///< [samples]
+  uint32_t mag_max_rejection_samples = 0;    ///< [samples]
+  uint32_t mag_rejection_recovery = 1;       ///< rejection counter decrement per undisturbed sample
+  T mag_forced_gain_factor{};                ///< 1 / mag_rejection_factor [1]
+};
+
+/// Filter state. Bounded: quaternions unit, bias clipped, counters saturate.
+template <class T>
+struct OrientationFilterState {
+  filter_detail::Q4<T> q_gyr;    ///< strapdown orientation, sensor -> almost-inertial frame I
+  filter_detail::Q4<T> q_incl;   ///< inclination correction, I -> E' (rotation about a horizontal axis)
+  T heading_w{}, heading_z{};    ///< heading correction, E' -> ENU: quaternion (w, 0, 0, z)
+  filter_detail::V3<T> acc_lp1, acc_lp2;  ///< accelerometer in I, low-pass stages 1 and 2 [g]
+  filter_detail::V3<T> rot_lp1[2], rot_lp2[2];  ///< rows 0, 1 of R(sensor -> E'), low-passed
+  uint32_t acc_samples = 0;      ///< accelerometer samples since reset (saturating)
+  filter_detail::V3<T> bias_scaled;  ///< gyro bias times kBiasScale [rad/s]
+  /// Bias covariance, scaled by kBiasScale^2, upper triangle: xx, xy, xz, yy, yz, zz [(rad/s)^2].
+  T bias_p[6]{};
+  T rb_lp1[2]{}, rb_lp2[2]{};    ///< rows 0, 1 of R(sensor -> E') times the bias, low-passed, scaled
+  filter_detail::V3<T> rest_gyr_lp;  ///< low-passed gyro for rest detection [rad/s]
+  filter_detail::V3<T> rest_acc_lp;  ///< low-passed accelerometer for rest detection [g]
+  uint32_t rest_samples = 0;     ///< consecutive samples meeting the rest condition
+  bool resting = false;
+  // Magnetometer.
+  double mag_scale = 0.0;        ///< power of two bringing the first field's norm into [0.5, 1)
+  bool mag_seen = false;
+  bool mag_ref_confirmed = false;
+  bool mag_disturbed = false;
+  T mag_norm_lp{}, mag_dip_lp{};    ///< current field norm [scaled unit] and sin(dip) [1]
+  T mag_ref_norm{}, mag_ref_dip{};  ///< reference
+  T mag_cand_norm{}, mag_cand_dip{};  ///< candidate for a new reference
+  uint32_t mag_cand_samples = 0;
+  uint32_t mag_undisturbed_samples = 0;
+  uint32_t mag_reject_samples = 0;
+  uint32_t mag_samples = 0;      ///< heading corrections applied since reset (saturating)
+  filter_detail::V3<T> last_gyr;  ///< last gyro sample [rad/s] (motion test for a new field)
+  uint64_t rejected_inputs = 0;  ///< non-finite samples ignored
+};
+
+template <class T>
+class OrientationFilter {
+ public:
+  using Scalar = T;
+  /// Internal scale of the bias state: keeps its resolution in fixed point (exact power of two).
+  static constexpr double kBiasScale = 256.0;
+
+  OrientationFilter(const OrientationFilterParams& params, double sample_period_s) : params_(params) {
+    sample_period_valid_ = std::isfinite(sample_period_s) && sample_period_s > 0.0 && sample_period_s < 1.0;
+    const double ts = sample_period_valid_ ? sample_period_s : 0.01;
+    auto gain = [ts](double tau_s) { return tau_s > 0.0 ? 1.0 - std::exp(-ts / tau_s) : 1.0; };
+    auto samples = [ts](double t_s) {
+      const double n = std::ceil(t_s / ts - 1e-9);
+      return n <= 0.0 ? uint32_t{0} : (n > 4.0e9 ? uint32_t{4000000000u} : static_cast<uint32_t>(n));
+    };
+    auto c = [](double v) { return ScalarTraits<T>::from_double(v); };
+    OrientationFilterCoefficients<T>& k = coeffs_;
+    k.sample_period_s = ts;
+    k.half_period_s = c(0.5 * ts);
+    k.k_acc_stage = c(gain(0.5 * params.tau_acc_s));
+    k.acc_init_samples = samples(params.tau_acc_s);
+    k.k_rest_lp = c(gain(params.rest_filter_tau_s));
+    k.rest_gyr_th2 = c(params.rest_gyr_th_rad_s * params.rest_gyr_th_rad_s);
+    const double acc_th_g = params.rest_acc_th_m_s2 / kGravity_m_s2;
+    k.rest_acc_th2 = c(acc_th_g * acc_th_g);
+    k.rest_min_samples = samples(params.rest_min_s);
+    const double s2 = kBiasScale * kBiasScale;
+    const double sigma_init = params.bias_sigma_init_rad_s;
+    k.bias_p_init = c(sigma_init * sigma_init * s2);
+    const double sm = params.bias_sigma_motion_rad_s;
+    k.bias_p_growth =
+        c(params.bias_forgetting_time_s > 0.0 ? sm * sm * s2 * ts / params.bias_forgetting_time_s : 0.0);
+    k.bias_r_motion = c(sm * sm * s2);
+    const double sr = params.bias_sigma_rest_rad_s;
+    k.bias_r_rest = c(sr * sr * s2);
+    k.rate_scale_cbrt = c(std::cbrt(2.0 * kBiasScale / ts));
+    k.bias_max_scaled = c(params.bias_max_rad_s * kBiasScale);
+    k.bias_step_max = c(2.0 * params.bias_max_rad_s * ts);  // on the quaternion component: half angle
+    k.k_mag = c(gain(params.tau_mag_s));
+    k.mag_init_samples = samples(params.tau_mag_s);
+    k.k_mag_current = c(gain(params.mag_current_tau_s));
+    k.k_mag_ref = c(gain(params.mag_ref_tau_s));
+    k.mag_norm_th = c(params.mag_norm_th);
+    k.mag_dip_th = c(std::sin(params.mag_dip_th_deg * kRadPerDeg));
+    k.mag_new_samples = samples(params.mag_new_time_s);
+    k.mag_new_first_samples = samples(params.mag_new_first_time_s);
+    k.mag_new_min_gyr2 = c(params.mag_new_min_gyr_rad_s * params.mag_new_min_gyr_rad_s);
+    k.mag_min_undisturbed_samples = samples(params.mag_min_undisturbed_s);
+    k.mag_max_rejection_samples = samples(params.mag_max_rejection_s);
+    const double factor = params.mag_rejection_factor >= 1.0 ? params.mag_rejection_factor : 1.0;
+    k.mag_rejection_recovery = static_cast<uint32_t>(std::lround(factor < 1000.0 ? factor : 1000.0));
+    k.mag_forced_gain_factor = c(1.0 / factor);
+    reset();
+  }
+
+  /// 6D update: gyro [rad/s], accelerometer [m/s^2], both in the sensor frame.
+  void update(const Vec3& gyr_rad_s, const Vec3& acc_m_s2) {
+    if (!gyr_rad_s.allFinite() || !acc_m_s2.allFinite()) {
+      ++state_.rejected_inputs;
+      return;
+    }
+    update_inertial(gyr_rad_s, acc_m_s2);
+  }
+
+  /// 9D update: as 6D plus the magnetometer (any unit; only its direction, norm ratio and dip count).
+  /// A non-finite or zero field makes this sample a 6D update.
+  void update(const Vec3& gyr_rad_s, const Vec3& acc_m_s2, const Vec3& mag) {
+    if (!gyr_rad_s.allFinite() || !acc_m_s2.allFinite()) {
+      ++state_.rejected_inputs;
+      return;
+    }
+    update_inertial(gyr_rad_s, acc_m_s2);
+    if (!mag.allFinite()) {
+      ++state_.rejected_inputs;
+      return;
+    }
+    update_mag(mag);
+  }
+
+  /// Orientation, Hamilton quaternion sensor -> ENU (z up), unit norm.
+  Quat orientation() const {
+    using filter_detail::Q4;
+    const Q4<T> qh{state_.heading_w, T{}, T{}, state_.heading_z};
+    const Q4<T> q = filter_detail::mul(qh, filter_detail::mul(state_.q_incl, state_.q_gyr));
+    Quat out(to_d(q.w), to_d(q.x), to_d(q.y), to_d(q.z));
+    const double n = out.norm();
+    if (!(n > 0.5) || !std::isfinite(n)) return Quat::Identity();  // unreachable; never NaN
+    out.coeffs() /= n;
+    return out;
+  }
+  /// Orientation without the heading correction (6D result): sensor -> E'.
+  Quat orientation_6d() const {
+    const auto q = filter_detail::mul(state_.q_incl, state_.q_gyr);
+    Quat out(to_d(q.w), to_d(q.x), to_d(q.y), to_d(q.z));
+    out.normalize();
+    return out;
+  }
+
+  /// Current gyro bias estimate [rad/s], sensor frame (subtracted from the gyro before integration).
+  Vec3 gyro_bias_rad_s() const {
+    return Vec3(to_d(state_.bias_scaled.x), to_d(state_.bias_scaled.y), to_d(state_.bias_scaled.z)) /
+           kBiasScale;
+  }
+  /// True while the rest condition has held for at least rest_min_s.
+  bool is_resting() const { return state_.resting; }
+  /// True while the magnetic field differs from the reference and heading corrections are held.
+  bool mag_disturbed() const { return state_.mag_disturbed; }
+  /// Non-finite samples ignored since reset().
+  uint64_t rejected_inputs() const { return state_.rejected_inputs; }
+  /// False if the constructor got an unusable sample period (then 0.01 s is used).
+  bool sample_period_valid() const { return sample_period_valid_; }
+
+  /// Back to the initial state (identity orientation, zero bias, no field reference).
+  void reset() {
+    state_ = OrientationFilterState<T>{};
+    const T one = c1();
+    state_.q_gyr = {one, T{}, T{}, T{}};
+    state_.q_incl = {one, T{}, T{}, T{}};
+    state_.heading_w = one;
+    state_.heading_z = T{};
+    state_.bias_p[0] = coeffs_.bias_p_init;
+    state_.bias_p[3] = coeffs_.bias_p_init;
+    state_.bias_p[5] = coeffs_.bias_p_init;
+  }
+
+  const OrientationFilterParams& params() const { return params_; }
+  const OrientationFilterCoefficients<T>& coefficients() const { return coeffs_; }
+  const OrientationFilterState<T>& state() const { return state_; }
+
+ private:
+  using V = filter_detail::V3<T>;
+  using Q = filter_detail::Q4<T>;
+
+  static T cst(double v) { return ScalarTraits<T>::from_double(v); }
+  static T c1() { return cst(1.0); }
+  static double to_d(T v) { return ScalarTraits<T>::to_double(v); }
+  static T tmin(T a, T b) { return b < a ? b : a; }
+  static T tmax(T a, T b) { return a < b ? b : a; }
+  static T clip(T v, T lim) { return tmin(tmax(v, -lim), lim); }
+  static uint32_t inc(uint32_t n) { return n == UINT32_MAX ? n : n + 1; }
+
+  void update_inertial(const Vec3& gyr_rad_s, const Vec3& acc_m_s2) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const T one = c1();
+    const V gyr{cst(gyr_rad_s.x()), cst(gyr_rad_s.y()), cst(gyr_rad_s.z())};
+    // Accelerometer in units of g: +-16 g fits the fixed-point range with room for squares.
+    constexpr double kGPerMs2 = 1.0 / kGravity_m_s2;
+    const V acc{cst(acc_m_s2.x() * kGPerMs2), cst(acc_m_s2.y() * kGPerMs2), cst(acc_m_s2.z() * kGPerMs2)};
+    const T bias_unscale = cst(1.0 / kBiasScale);
+    V bias{s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+
+    // --- Rest detection (sensor frame): slow gyro and an accelerometer close to its own low-pass.
+    if (s.acc_samples == 0) {
+      s.rest_gyr_lp = gyr;
+      s.rest_acc_lp = acc;
+    } else {
+      lowpass(s.rest_gyr_lp, gyr, k.k_rest_lp);
+      lowpass(s.rest_acc_lp, acc, k.k_rest_lp);
+    }
+    const V acc_dev{acc.x - s.rest_acc_lp.x, acc.y - s.rest_acc_lp.y, acc.z - s.rest_acc_lp.z};
+    if (dot(s.rest_gyr_lp, s.rest_gyr_lp) < k.rest_gyr_th2 && dot(acc_dev, acc_dev) < k.rest_acc_th2) {
+      s.rest_samples = inc(s.rest_samples);
+    } else {
+      s.rest_samples = 0;
+    }
+    s.resting = s.rest_samples >= k.rest_min_samples && k.rest_min_samples > 0;
+
+    // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
+    const V v{(gyr.x - bias.x) * k.half_period_s, (gyr.y - bias.y) * k.half_period_s,
+              (gyr.z - bias.z) * k.half_period_s};
+    const T x2 = dot(v, v);
+    const T cos_x = one - x2 * cst(0.5) + x2 * x2 * cst(1.0 / 24.0) - x2 * x2 * x2 * cst(1.0 / 720.0);
+    const T sinc_x = one - x2 * cst(1.0 / 6.0) + x2 * x2 * cst(1.0 / 120.0) - x2 * x2 * x2 * cst(1.0 / 5040.0);
+    const Q dq{cos_x, v.x * sinc_x, v.y * sinc_x, v.z * sinc_x};
+    s.q_gyr = mul(s.q_gyr, dq);
+    renormalize_near_unit(s.q_gyr, cst(3.0), cst(0.5));
+
+    // --- Accelerometer in I, low-passed (averaging start-up: gain max(k, 1/n)).
+    const V acc_i = rotate(s.q_gyr, acc);
+    T k_acc = k.k_acc_stage;
+    const bool acc_startup = s.acc_samples < k.acc_init_samples;
+    if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_samples + 1));
+    s.acc_samples = inc(s.acc_samples);
+    lowpass(s.acc_lp1, acc_i, k_acc);
+    lowpass(s.acc_lp2, s.acc_lp1, k_acc);
+
+    // --- Inclination correction: rotate the filtered vector (in E') exactly onto +z.
+    const V a = rotate(s.q_incl, s.acc_lp2);
+    const T a_norm2 = dot(a, a);
+    Q corr{one, T{}, T{}, T{}};
+    bool have_corr = false;
+    if (a_norm2 > cst(1e-4)) {  // |a| > 0.01 g (free fall or zero input: no information)
+      const T a_norm = ScalarTraits<T>::sqrt(a_norm2);
+      // Shortest arc a -> z: (|a| + a_z, a_y, -a_x, 0), norm^2 = 2 |a| (|a| + a_z).
+      T w = a_norm + a.z;
+      T qx = a.y;
+      T qy = -a.x;
+      T n2 = (a_norm + a_norm) * w;
+      if (w < a_norm * cst(1e-6)) {  // upside down: any horizontal axis; take x
+        w = T{};
+        qx = one;
+        qy = T{};
+        n2 = one;
+      }
+      const T inv = one / ScalarTraits<T>::sqrt(n2);
+      corr = {w * inv, qx * inv, qy * inv, T{}};
+      s.q_incl = mul(corr, s.q_incl);
+      renormalize_near_unit(s.q_incl, cst(3.0), cst(0.5));
+      have_corr = true;
+    }
+
+    // --- Bias estimation: a 3-state Kalman filter with sequential scalar measurement updates.
+    // Prediction: the bias may wander; its variance grows (bounded by the initial variance).
+    for (int i : {0, 3, 5}) s.bias_p[i] = tmin(s.bias_p[i] + k.bias_p_growth, k.bias_p_init);
+    if (params_.motion_bias_estimation) {
+      // The drift of I seen in E' is R (b_true - b). The inclination correction follows it through the
+      // accelerometer low-pass, so it measures LP(R) b_true - LP(R b): low-pass R and R b the same way.
+      const Q q6 = mul(s.q_incl, s.q_gyr);
+      const T two = cst(2.0);
+      const V row0{one - two * (q6.y * q6.y + q6.z * q6.z), two * (q6.x * q6.y - q6.w * q6.z),
+                   two * (q6.x * q6.z + q6.w * q6.y)};
+      const V row1{two * (q6.x * q6.y + q6.w * q6.z), one - two * (q6.x * q6.x + q6.z * q6.z),
+                   two * (q6.y * q6.z - q6.w * q6.x)};
+      const T rb0 = dot(row0, s.bias_scaled);
+      const T rb1 = dot(row1, s.bias_scaled);
+      if (acc_startup) {
+        s.rot_lp1[0] = row0;
+        s.rot_lp1[1] = row1;
+        s.rot_lp2[0] = row0;
+        s.rot_lp2[1] = row1;
+        s.rb_lp1[0] = s.rb_lp2[0] = rb0;
+        s.rb_lp1[1] = s.rb_lp2[1] = rb1;
+      } else {
+        lowpass(s.rot_lp1[0], row0, k.k_acc_stage);
+        lowpass(s.rot_lp1[1], row1, k.k_acc_stage);
+        lowpass(s.rot_lp2[0], s.rot_lp1[0], k.k_acc_stage);
+        lowpass(s.rot_lp2[1], s.rot_lp1[1], k.k_acc_stage);
+        lowpass(s.rb_lp1[0], rb0, k.k_acc_stage);
+        lowpass(s.rb_lp1[1], rb1, k.k_acc_stage);
+        lowpass(s.rb_lp2[0], s.rb_lp1[0], k.k_acc_stage);
+        lowpass(s.rb_lp2[1], s.rb_lp1[1], k.k_acc_stage);
+      }
+      if (have_corr && !acc_startup && !s.resting) {
+        // Correction rotation vector ~ 2 (x, y) [rad]; the drift it removes is minus its rate.
+        const T f = k.rate_scale_cbrt;
+        const T drift0 = -(clip(corr.x, k.bias_step_max) * f * f * f);
+        const T drift1 = -(clip(corr.y, k.bias_step_max) * f * f * f);
+        bias_measurement(s.rot_lp2[0], drift0 + s.rb_lp2[0], k.bias_r_motion);
+        bias_measurement(s.rot_lp2[1], drift1 + s.rb_lp2[1], k.bias_r_motion);
+      }
+    }
+    if (params_.rest_bias_estimation && s.resting) {
+      const T scale = cst(kBiasScale);
+      bias_measurement(V{one, T{}, T{}}, s.rest_gyr_lp.x * scale, k.bias_r_rest);
+      bias_measurement(V{T{}, one, T{}}, s.rest_gyr_lp.y * scale, k.bias_r_rest);
+      bias_measurement(V{T{}, T{}, one}, s.rest_gyr_lp.z * scale, k.bias_r_rest);
+    }
+    s.bias_scaled.x = clip(s.bias_scaled.x, k.bias_max_scaled);
+    s.bias_scaled.y = clip(s.bias_scaled.y, k.bias_max_scaled);
+    s.bias_scaled.z = clip(s.bias_scaled.z, k.bias_max_scaled);
+    s.last_gyr = gyr;
+  }
+
+  /// Scalar Kalman update of the (scaled) bias with the measurement y = h . b + noise(r).
+  void bias_measurement(const filter_detail::V3<T>& h, T y, T r) {
+    OrientationFilterState<T>& s = state_;
+    T* p = s.bias_p;
+    // ph = P h (P symmetric, upper triangle xx xy xz yy yz zz).
+    const V ph{p[0] * h.x + p[1] * h.y + p[2] * h.z, p[1] * h.x + p[3] * h.y + p[4] * h.z,
+               p[2] * h.x + p[4] * h.y + p[5] * h.z};
+    const T innovation_var = filter_detail::dot(h, ph) + r;
+    if (!(innovation_var > T{})) return;
+    const T inv = c1() / innovation_var;
+    const V gain{ph.x * inv, ph.y * inv, ph.z * inv};
+    const T innovation = y - filter_detail::dot(h, s.bias_scaled);
+    s.bias_scaled = {s.bias_scaled.x + gain.x * innovation, s.bias_scaled.y + gain.y * innovation,
+                     s.bias_scaled.z + gain.z * innovation};
+    // P -= (P h)(P h)^T / s: symmetric by construction; keep the diagonal non-negative.
+    p[0] = tmax(p[0] - gain.x * ph.x, T{});
+    p[1] = p[1] - gain.x * ph.y;
+    p[2] = p[2] - gain.x * ph.z;
+    p[3] = tmax(p[3] - gain.y * ph.y, T{});
+    p[4] = p[4] - gain.y * ph.z;
+    p[5] = tmax(p[5] - gain.z * ph.z, T{});
+  }
+
+  void update_mag(const Vec3& mag) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const T one = c1();
+    if (!s.mag_seen) {
+      const double n = mag.norm();
+      if (!(n > 0.0) || !std::isfinite(n)) return;
+      int e = 0;
+      (void)std::frexp(n, &e);  // n = f 2^e, f in [0.5, 1)
+      s.mag_scale = std::ldexp(1.0, -e);
+    }
+    const V m{cst(mag.x() * s.mag_scale), cst(mag.y() * s.mag_scale), cst(mag.z() * s.mag_scale)};
+    const Q q6 = mul(s.q_incl, s.q_gyr);
+    const V me = rotate(q6, m);
+    const T norm2 = dot(me, me);
+    if (!(norm2 > cst(1e-8))) return;
+    const T norm = ScalarTraits<T>::sqrt(norm2);
+    const T sin_dip = me.z / norm;
+
+    // --- Disturbance detection: norm and dip against a slowly adapting reference.
+    if (!s.mag_seen) {
+      s.mag_seen = true;
+      s.mag_norm_lp = norm;
+      s.mag_dip_lp = sin_dip;
+      s.mag_ref_norm = norm;
+      s.mag_ref_dip = sin_dip;
+      s.mag_cand_norm = norm;
+      s.mag_cand_dip = sin_dip;
+    } else {
+      lowpass(s.mag_norm_lp, norm, k.k_mag_current);
+      lowpass(s.mag_dip_lp, sin_dip, k.k_mag_current);
+    }
+    if (params_.mag_disturbance_rejection) {
+      const bool close_to_ref =
+          ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_ref_norm) < k.mag_norm_th * s.mag_ref_norm &&
+          ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_ref_dip) < k.mag_dip_th;
+      if (close_to_ref) {
+        s.mag_undisturbed_samples = inc(s.mag_undisturbed_samples);
+        if (s.mag_undisturbed_samples >= k.mag_min_undisturbed_samples) {
+          s.mag_disturbed = false;
+          lowpass(s.mag_ref_norm, s.mag_norm_lp, k.k_mag_ref);
+          lowpass(s.mag_ref_dip, s.mag_dip_lp, k.k_mag_ref);
+        }
+        if (s.mag_undisturbed_samples >= k.mag_new_first_samples) s.mag_ref_confirmed = true;
+      } else {
+        s.mag_undisturbed_samples = 0;
+        s.mag_disturbed = true;
+      }
+      // A new, stable field seen during motion (so not just a still sensor near a magnet) replaces it.
+      const bool close_to_cand =
+          ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_cand_norm) < k.mag_norm_th * s.mag_cand_norm &&
+          ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_cand_dip) < k.mag_dip_th;
+      if (close_to_cand) {
+        lowpass(s.mag_cand_norm, s.mag_norm_lp, k.k_mag_ref);
+        lowpass(s.mag_cand_dip, s.mag_dip_lp, k.k_mag_ref);
+        const T bias_unscale = cst(1.0 / kBiasScale);
+        const V w{s.last_gyr.x - s.bias_scaled.x * bias_unscale, s.last_gyr.y - s.bias_scaled.y * bias_unscale,
+                  s.last_gyr.z - s.bias_scaled.z * bias_unscale};
+        if (!(dot(w, w) < k.mag_new_min_gyr2)) s.mag_cand_samples = inc(s.mag_cand_samples);
+      } else {
+        s.mag_cand_norm = s.mag_norm_lp;
+        s.mag_cand_dip = s.mag_dip_lp;
+        s.mag_cand_samples = 0;
+      }
+      const uint32_t needed = s.mag_ref_confirmed ? k.mag_new_samples : k.mag_new_first_samples;
+      if (s.mag_disturbed && s.mag_cand_samples >= needed) {
+        s.mag_ref_norm = s.mag_cand_norm;
+        s.mag_ref_dip = s.mag_cand_dip;
+        s.mag_disturbed = false;
+        s.mag_ref_confirmed = true;
+        s.mag_undisturbed_samples = k.mag_min_undisturbed_samples;
+      }
+    }
+
+    // --- Heading gain: averaging start-up, zero while rejecting, reduced when forced.
+    T gain = k.k_mag;
+    if (s.mag_samples < k.mag_init_samples) gain = tmax(gain, ScalarTraits<T>::reciprocal(s.mag_samples + 1));
+    if (s.mag_disturbed) {
+      if (s.mag_reject_samples < k.mag_max_rejection_samples) {
+        ++s.mag_reject_samples;
+        return;
+      }
+      gain = gain * k.mag_forced_gain_factor;
+    } else {
+      s.mag_reject_samples =
+          s.mag_reject_samples > k.mag_rejection_recovery ? s.mag_reject_samples - k.mag_rejection_recovery : 0;
+    }
+
+    // --- Heading correction about z, trig-free.
+    // Horizontal field in ENU with the current heading: rotate (x, y) by delta, where
+    // cos delta = w^2 - z^2 and sin delta = 2 w z.
+    const T hw = s.heading_w;
+    const T hz = s.heading_z;
+    const T cd = hw * hw - hz * hz;
+    const T sd = (hw * hz) + (hw * hz);
+    const T mx = cd * me.x - sd * me.y;
+    const T my = sd * me.x + cd * me.y;
+    const T r2 = mx * mx + my * my;
+    if (!(r2 > cst(1e-8))) return;  // field vertical: no heading information
+    const T r = ScalarTraits<T>::sqrt(r2);
+    // Rotation by e about z with (mx, my) = r (sin e, cos e) brings the field to north (+y). Its
+    // half-angle quaternion is normalize(r + my, mx); |.|^2 = 2 r (r + my).
+    T ew = r + my;
+    T ez = mx;
+    T en2 = (r + r) * ew;
+    if (ew < r * cst(1e-6)) {  // field points south: turn 180 deg
+      ew = T{};
+      ez = one;
+      en2 = one;
+    }
+    const T inv = one / ScalarTraits<T>::sqrt(en2);
+    ew = ew * inv;
+    ez = ez * inv;
+    // Fraction `gain` of that rotation, by normalised linear interpolation from the identity.
+    T pw = one - gain + gain * ew;
+    T pz = gain * ez;
+    const T pinv = one / ScalarTraits<T>::sqrt(pw * pw + pz * pz);
+    pw = pw * pinv;
+    pz = pz * pinv;
+    T nw = pw * hw - pz * hz;
+    T nz = pw * hz + pz * hw;
+    const T f = (cst(3.0) - (nw * nw + nz * nz)) * cst(0.5);
+    s.heading_w = nw * f;
+    s.heading_z = nz * f;
+    s.mag_samples = inc(s.mag_samples);
+  }
+
+  OrientationFilterParams params_;
+  OrientationFilterCoefficients<T> coeffs_;
+  OrientationFilterState<T> state_;
+  bool sample_period_valid_ = true;
+};
+
+}  // namespace elbowcal
