@@ -1,0 +1,126 @@
+// ST LSM6DSO / LSM6DSOX accelerometer + gyroscope driver, written against hal::RegisterDevice only.
+//
+// Use (the firmware's acquisition thread owns the driver, the bus and the INT1 line):
+//   Lsm6dso imu(bus, clock, params);
+//   if (!imu.start()) log(imu.last_error());        // probe, reset, configure (bounded)
+//   loop: wait for the INT1 edge (hal::wait_any_edge or line.wait_edge, timeout ~ 2 periods)
+//         on edge:   if (imu.on_data_ready(edge.t_ns, reading) == ReadStatus::sample) push(reading)
+//         always:    imu.service();                 // watchdog, periodic config check, recovery
+// No heap, no exceptions after construction; the tick path is on_data_ready (one 14-byte burst).
+// FIFO/timestamp mode is not used: every sample is read on its own data-ready edge and stamped with
+// the kernel's edge timestamp (see docs/drivers.md).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string_view>
+
+#include "elbowcal/drivers/lsm6dso_registers.hpp"
+#include "elbowcal/drivers/register_driver.hpp"
+#include "elbowcal/types.hpp"
+
+namespace elbowcal::drivers {
+
+/// Standard gravity [m/s^2] used to convert the datasheet's mg (CGPM 1901), not core's kGravity.
+inline constexpr double kStandardGravity_m_s2 = 9.80665;
+
+/// One accelerometer full scale of a variant: CTRL1_XL FS code and sensitivity.
+struct AccelRange {
+  int range_g;           ///< +- full scale [g]
+  uint8_t fs_code;       ///< FS_XL field value (CTRL1_XL b3:2)
+  double mg_per_lsb;     ///< sensitivity [mg/LSB]
+};
+/// One gyroscope full scale: CTRL2_G b3:1 code and sensitivity.
+struct GyroRange {
+  int range_dps;         ///< +- full scale [deg/s]
+  uint8_t fs_code;       ///< FS_G + FS_125 as one 3-bit field (CTRL2_G b3:1)
+  double mdps_per_lsb;   ///< sensitivity [mdps/LSB]
+};
+
+/// A chip variant is data, not code (as in Linux IIO st_lsm6dsx): add a row to kLsm6dsoVariants.
+struct Lsm6dsoVariant {
+  const char* name;                   ///< "LSM6DSO", used in config files and messages
+  uint8_t who_am_i;                   ///< expected WHO_AM_I (0x0F)
+  std::array<AccelRange, 4> accel;    ///< accelerometer full scales
+  std::array<GyroRange, 5> gyro;      ///< gyroscope full scales
+};
+
+/// [DS12140 Table 2], [DS13106 Table 2] (LSM6DSOX), [DocID032891 Table 2] (LSM6DSO32: +-4..32 g).
+inline constexpr Lsm6dsoVariant kLsm6dsoVariants[] = {
+    {"LSM6DSO", 0x6C,
+     {{{2, 0, 0.061}, {4, 2, 0.122}, {8, 3, 0.244}, {16, 1, 0.488}}},
+     {{{125, 1, 4.375}, {250, 0, 8.75}, {500, 2, 17.5}, {1000, 4, 35.0}, {2000, 6, 70.0}}}},
+    {"LSM6DSOX", 0x6C,
+     {{{2, 0, 0.061}, {4, 2, 0.122}, {8, 3, 0.244}, {16, 1, 0.488}}},
+     {{{125, 1, 4.375}, {250, 0, 8.75}, {500, 2, 17.5}, {1000, 4, 35.0}, {2000, 6, 70.0}}}},
+    {"LSM6DSO32", 0x6C,
+     {{{4, 0, 0.122}, {8, 2, 0.244}, {16, 3, 0.488}, {32, 1, 0.976}}},
+     {{{125, 1, 4.375}, {250, 0, 8.75}, {500, 2, 17.5}, {1000, 4, 35.0}, {2000, 6, 70.0}}}},
+};
+
+/// nullptr if unknown (case-sensitive, e.g. "LSM6DSOX").
+const Lsm6dsoVariant* find_lsm6dso_variant(std::string_view name);
+const AccelRange* find_accel_range(const Lsm6dsoVariant& v, int range_g);
+const GyroRange* find_gyro_range(const Lsm6dsoVariant& v, int range_dps);
+
+struct Lsm6dsoParams {
+  const Lsm6dsoVariant* variant = &kLsm6dsoVariants[0];  ///< chip variant; default LSM6DSO
+  double odr_hz = 104.0;           ///< output data rate [Hz], one of lsm6dso::kOdrTable (both sensors)
+  int accel_range_g = 16;          ///< accelerometer full scale [g]
+  int gyro_range_dps = 2000;       ///< gyroscope full scale [deg/s]
+  DriverRetryParams retry;         ///< bounded retries and watchdogs
+};
+
+/// Invalid parameters (unknown ODR or full scale) -> false with a message naming the value.
+bool validate(const Lsm6dsoParams& params, hal::ErrorText& error);
+
+/// One sample in SI units, in the chip's own axes.
+struct ImuReading {
+  int64_t t_ns = 0;                  ///< data-ready edge time (kernel CLOCK_MONOTONIC) [ns]
+  Vec3 gyr_rad_s = Vec3::Zero();     ///< angular rate [rad/s]
+  Vec3 acc_m_s2 = Vec3::Zero();      ///< specific force [m/s^2] (+g up at rest)
+  double temp_c = 0.0;               ///< die temperature [degC]
+  bool saturated = false;            ///< an axis read +32767 or -32768 (at full scale)
+  uint64_t sequence = 0;             ///< samples delivered before this one
+};
+
+class Lsm6dso final : public RegisterDriver {
+ public:
+  /// Parameters are validated here; invalid ones put the driver in fault with the reason.
+  Lsm6dso(hal::RegisterDevice& device, const hal::MonotonicClock& clock, const Lsm6dsoParams& params = {});
+
+  /// Probe, reset and configure (bounded retries). true: read state; false: fault, see last_error().
+  bool start();
+  /// On a data-ready edge at edge_t_ns: one burst read of OUT_TEMP_L..OUTZ_H_A, converted to SI.
+  ReadStatus on_data_ready(int64_t edge_t_ns, ImuReading& out);
+  /// Call on every wake-up (edge or timeout): data-ready watchdog, periodic configuration check,
+  /// re-initialisation after faults. Never blocks longer than one reset (about 2 ms).
+  void service();
+
+  double odr_hz() const { return odr_hz_; }
+  int64_t sample_period_ns() const { return period_ns_; }
+  const Lsm6dsoVariant& variant() const { return *variant_; }
+  /// Conversion factors of the configured full scales.
+  double accel_m_s2_per_lsb() const { return acc_scale_; }
+  double gyro_rad_s_per_lsb() const { return gyr_scale_; }
+  /// Decode a 14-byte burst (OUT_TEMP_L first) into `out` (t_ns and sequence untouched). Public
+  /// so the conversion can be tested against the datasheet directly.
+  void decode(std::span<const uint8_t, lsm6dso::kSampleBurstLength> raw, ImuReading& out) const;
+
+ private:
+  bool reset_chip() override;
+  void on_configured() override;
+  void watchdog(int64_t now_ns);
+
+  const Lsm6dsoVariant* variant_;
+  double odr_hz_;
+  int64_t period_ns_;
+  double acc_scale_;
+  double gyr_scale_;
+  std::array<RegisterSetting, 6> settings_{};
+  int64_t last_edge_ns_ = 0;
+  int rearms_without_edge_ = 0;
+};
+
+}  // namespace elbowcal::drivers
