@@ -1,0 +1,173 @@
+// Zero-pose detector: finds a period in which both arm segments are still and returns the averaged
+// R(1<-2) over it (the zero pose of the elbow angles) together with each IMU's mean accelerometer
+// direction (the tracker signs the pronation axis with the forearm's). See docs/angles.md.
+//
+// Per tick: update() with both IMUs' gyro [rad/s] and accel [m/s^2] and the current R(1<-2).
+// A sample is "still" when, for BOTH IMUs, |gyr| <= gyro_still_threshold_rad_s,
+// | |acc| - g | <= acc_norm_tolerance_m_s2, |acc - mean acc of the window| <= acc_deviation_threshold,
+// and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean. The window holds the
+// most recent still samples of the current still run (at most hold_samples). When the run reaches
+// hold_samples the zero pose is captured (first time, or after request_rezero()); while the same
+// run goes on it is refined to the mean of the latest hold_samples (optional), so a filter that is
+// still settling at the start does not bias the zero. Once the run ends the zero is fixed until the
+// next request_rezero().
+//
+// Fixed-size state (kMaxHoldSamples ring), no heap, no exceptions, O(1) per tick.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "elbowcal/types.hpp"
+
+namespace elbowcal {
+
+/// Ring capacity: the longest hold window [samples] (5.12 s at 100 Hz).
+constexpr uint32_t kZeroPoseMaxHoldSamples = 512;
+
+struct ZeroPoseParams {
+  double sample_rate_hz = 100.0;  ///< tick rate [Hz], default 100
+  double hold_time_s = 1.0;       ///< still time needed for a zero pose [s], default 1.0
+  /// Per-sample |gyr| limit for each IMU [rad/s], default 2 deg/s: above MTw-class bias (0.5 deg/s
+  /// per axis, 0.87 deg/s norm) plus noise (0.1 deg/s per axis), below a slow deliberate motion.
+  double gyro_still_threshold_rad_s = 2.0 * kRadPerDeg;
+  /// Per-sample |acc - window mean acc| limit for each IMU [m/s^2], default 0.5: 12 sigma of
+  /// 0.03 m/s^2 per-axis noise (6 sigma at twice that), a 2.9 deg tilt; slower relative drifts are
+  /// caught by rotation_deviation_threshold_rad.
+  double acc_deviation_threshold_m_s2 = 0.5;
+  /// Per-sample | |acc| - kGravity_m_s2 | limit for each IMU [m/s^2], default 2.0 (rejects
+  /// shocks and free fall, leaves room for an uncalibrated accelerometer scale).
+  double acc_norm_tolerance_m_s2 = 2.0;
+  /// Per-sample angle between R(1<-2) and the window's mean [rad], default 2 deg: catches a relative
+  /// orientation that drifts while the gyros read still (orientation filters still converging).
+  double rotation_deviation_threshold_rad = 2.0 * kRadPerDeg;
+  /// NaN/Inf samples are skipped (not counted, not averaged); more than this many in a row
+  /// [samples] restart the still run, since the arm may have moved meanwhile. Default 10 (0.1 s).
+  uint32_t max_consecutive_bad_samples = 10;
+  /// Keep refining the zero to the latest hold window while the capturing still run lasts.
+  /// Default true.
+  bool refine_while_still = true;
+};
+
+/// Derived from ZeroPoseParams once, in the constructor.
+struct ZeroPoseCoefficients {
+  uint32_t hold_samples = 100;            ///< round(hold_time_s * rate), in [1, kMax] [samples]
+  double gyro_threshold_sq = 0.0;         ///< gyro_still_threshold^2 [(rad/s)^2]
+  double acc_deviation_threshold_sq = 0.0;  ///< [(m/s^2)^2]
+  double acc_norm_min_sq = 0.0;           ///< (g - tolerance)^2, 0 if tolerance >= g [(m/s^2)^2]
+  double acc_norm_max_sq = 0.0;           ///< (g + tolerance)^2 [(m/s^2)^2]
+  double rotation_min_abs_dot = 0.0;      ///< cos(rotation_deviation_threshold/2): |q . mean| bound [1]
+};
+
+/// Why a sample did or did not count as still (first failing check, upper arm checked first).
+enum class StillCheck : uint8_t {
+  still = 0,
+  bad_sample,                  ///< NaN/Inf input or a zero quaternion: skipped
+  upper_rotating,              ///< IMU1 |gyr| above threshold
+  fore_rotating,               ///< IMU2 |gyr| above threshold
+  upper_acc_norm,              ///< IMU1 |acc| far from g
+  fore_acc_norm,               ///< IMU2 |acc| far from g
+  upper_acc_changing,          ///< IMU1 acc moved away from the window mean (restarts the run)
+  fore_acc_changing,           ///< IMU2 acc moved away from the window mean (restarts the run)
+  relative_rotation_changing,  ///< R(1<-2) moved away from the window mean (restarts the run)
+};
+const char* to_string(StillCheck c);
+
+enum class ZeroPoseEvent : uint8_t {
+  none = 0,
+  captured,  ///< a new zero pose (first one, or after request_rezero())
+  refined,   ///< the zero pose was updated by the still run that captured it
+};
+const char* to_string(ZeroPoseEvent e);
+
+/// The zero pose: averages over the still window.
+struct ZeroPose {
+  Quat q_upper_from_fore = Quat::Identity();   ///< mean R(1<-2) as a unit quaternion, w >= 0
+  Mat3 r_upper_from_fore = Mat3::Identity();   ///< the same as a rotation matrix
+  Vec3 acc_dir_upper = Vec3::UnitZ();  ///< unit mean accel in IMU1 frame: points UP (against gravity)
+  Vec3 acc_dir_fore = Vec3::UnitZ();   ///< unit mean accel in IMU2 frame: points UP (against gravity)
+  double acc_norm_upper_m_s2 = 0.0;    ///< |mean accel| IMU1 [m/s^2]
+  double acc_norm_fore_m_s2 = 0.0;     ///< |mean accel| IMU2 [m/s^2]
+  double rotation_spread_rad = 0.0;    ///< RMS angle of the window's R(1<-2) about the mean [rad]
+  uint32_t samples = 0;                ///< samples averaged
+  uint64_t last_sample_index = 0;      ///< index (count of update() calls, from 0) of the newest one
+};
+
+/// Result of one update().
+struct ZeroPoseStatus {
+  StillCheck check = StillCheck::bad_sample;  ///< this sample's classification
+  ZeroPoseEvent event = ZeroPoseEvent::none;  ///< what happened to the zero pose on this sample
+  uint32_t window_samples = 0;  ///< still samples in the current window (<= hold_samples)
+  uint32_t run_samples = 0;     ///< still samples in the current run (saturates at 2^32-1)
+  bool has_zero = false;        ///< a zero pose is available (it may be an old one, see below)
+  bool rezero_pending = false;  ///< request_rezero() was called and no new zero captured yet
+};
+
+/// All mutable state; fixed size.
+struct ZeroPoseState {
+  struct StillSample {
+    Eigen::Vector4d q_wxyz = Eigen::Vector4d(1.0, 0.0, 0.0, 0.0);  ///< sign-aligned R(1<-2)
+    Vec3 acc_upper_m_s2 = Vec3::Zero();
+    Vec3 acc_fore_m_s2 = Vec3::Zero();
+  };
+  std::array<StillSample, kZeroPoseMaxHoldSamples> window{};  ///< ring of the run's latest samples
+  uint32_t window_head = 0;    ///< index of the oldest sample in the ring
+  uint32_t window_count = 0;   ///< samples in the ring
+  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();  ///< sum of the ring's aligned quaternions
+  Vec3 acc_upper_sum_m_s2 = Vec3::Zero();           ///< sum of the ring's IMU1 accel
+  Vec3 acc_fore_sum_m_s2 = Vec3::Zero();            ///< sum of the ring's IMU2 accel
+  uint32_t run_samples = 0;             ///< still samples since the run began
+  uint32_t consecutive_bad_samples = 0; ///< NaN/Inf samples in a row
+  bool run_captured = false;    ///< the current run produced the current zero (refining allowed)
+  bool has_zero = false;
+  bool rezero_pending = false;
+  uint64_t sample_index = 0;    ///< update() calls so far
+  ZeroPose zero;
+};
+
+class ZeroPoseDetector {
+ public:
+  /// Invalid parameters (non-finite, non-positive) fall back to their defaults; hold_time_s is
+  /// clamped to [1, kZeroPoseMaxHoldSamples] samples. coefficients() shows what is in effect.
+  explicit ZeroPoseDetector(const ZeroPoseParams& params = {});
+
+  /// One tick. q_upper_from_fore = R(1<-2) = q1^-1 q2 (need not be normalised; either sign).
+  ZeroPoseStatus update(const Vec3& gyr_upper_rad_s, const Vec3& acc_upper_m_s2,
+                        const Vec3& gyr_fore_rad_s, const Vec3& acc_fore_m_s2,
+                        const Quat& q_upper_from_fore);
+  /// Same, with R(1<-2) as a rotation matrix.
+  ZeroPoseStatus update(const Vec3& gyr_upper_rad_s, const Vec3& acc_upper_m_s2,
+                        const Vec3& gyr_fore_rad_s, const Vec3& acc_fore_m_s2,
+                        const Mat3& r_upper_from_fore);
+  /// Same, from a paired sample (magnetometer unused).
+  ZeroPoseStatus update(const PairedSample& sample, const Quat& q_upper_from_fore);
+
+  /// The next still period that starts after this call becomes the new zero. The old zero stays
+  /// available (has_zero()) until then.
+  void request_rezero();
+  /// Forget everything (no zero, no run).
+  void reset();
+
+  bool has_zero() const { return state_.has_zero; }
+  bool rezero_pending() const { return state_.rezero_pending; }
+  /// Valid when has_zero().
+  const ZeroPose& zero_pose() const { return state_.zero; }
+
+  const ZeroPoseParams& params() const { return params_; }
+  const ZeroPoseCoefficients& coefficients() const { return coeffs_; }
+  const ZeroPoseState& state() const { return state_; }
+
+ private:
+  StillCheck classify(const Vec3& gyr_upper, const Vec3& acc_upper, const Vec3& gyr_fore,
+                      const Vec3& acc_fore, const Eigen::Vector4d& q) const;
+  void clear_run();
+  void push_still(const Eigen::Vector4d& q, const Vec3& acc_upper, const Vec3& acc_fore);
+  void write_zero();
+  ZeroPoseStatus make_status(StillCheck check, ZeroPoseEvent event) const;
+
+  ZeroPoseParams params_;
+  ZeroPoseCoefficients coeffs_;
+  ZeroPoseState state_;
+};
+
+}  // namespace elbowcal

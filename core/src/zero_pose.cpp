@@ -1,0 +1,252 @@
+// Zero-pose detector (elbowcal/zero_pose.hpp).
+#include "elbowcal/zero_pose.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace elbowcal {
+
+namespace {
+
+// A quaternion input shorter or longer than this is not a (scaled) rotation: treat as bad.
+constexpr double kMinQuatNorm = 0.5;
+constexpr double kMaxQuatNorm = 2.0;
+
+double positive_or(double value, double fallback) {
+  return (std::isfinite(value) && value > 0.0) ? value : fallback;
+}
+
+}  // namespace
+
+const char* to_string(StillCheck c) {
+  switch (c) {
+    case StillCheck::still: return "still";
+    case StillCheck::bad_sample: return "bad_sample";
+    case StillCheck::upper_rotating: return "upper_rotating";
+    case StillCheck::fore_rotating: return "fore_rotating";
+    case StillCheck::upper_acc_norm: return "upper_acc_norm";
+    case StillCheck::fore_acc_norm: return "fore_acc_norm";
+    case StillCheck::upper_acc_changing: return "upper_acc_changing";
+    case StillCheck::fore_acc_changing: return "fore_acc_changing";
+    case StillCheck::relative_rotation_changing: return "relative_rotation_changing";
+  }
+  return "?";
+}
+
+const char* to_string(ZeroPoseEvent e) {
+  switch (e) {
+    case ZeroPoseEvent::none: return "none";
+    case ZeroPoseEvent::captured: return "captured";
+    case ZeroPoseEvent::refined: return "refined";
+  }
+  return "?";
+}
+
+ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(params) {
+  const ZeroPoseParams defaults;
+  params_.sample_rate_hz = positive_or(params_.sample_rate_hz, defaults.sample_rate_hz);
+  params_.hold_time_s = positive_or(params_.hold_time_s, defaults.hold_time_s);
+  params_.gyro_still_threshold_rad_s =
+      positive_or(params_.gyro_still_threshold_rad_s, defaults.gyro_still_threshold_rad_s);
+  params_.acc_deviation_threshold_m_s2 =
+      positive_or(params_.acc_deviation_threshold_m_s2, defaults.acc_deviation_threshold_m_s2);
+  params_.acc_norm_tolerance_m_s2 =
+      positive_or(params_.acc_norm_tolerance_m_s2, defaults.acc_norm_tolerance_m_s2);
+  params_.rotation_deviation_threshold_rad = positive_or(
+      params_.rotation_deviation_threshold_rad, defaults.rotation_deviation_threshold_rad);
+  params_.rotation_deviation_threshold_rad = std::min(params_.rotation_deviation_threshold_rad, kPi);
+
+  const double hold = std::round(params_.hold_time_s * params_.sample_rate_hz);
+  coeffs_.hold_samples =
+      hold >= static_cast<double>(kZeroPoseMaxHoldSamples) ? kZeroPoseMaxHoldSamples
+      : hold < 1.0                                         ? 1U
+                                                           : static_cast<uint32_t>(hold);
+  coeffs_.gyro_threshold_sq = params_.gyro_still_threshold_rad_s * params_.gyro_still_threshold_rad_s;
+  coeffs_.acc_deviation_threshold_sq =
+      params_.acc_deviation_threshold_m_s2 * params_.acc_deviation_threshold_m_s2;
+  const double acc_min = std::max(0.0, kGravity_m_s2 - params_.acc_norm_tolerance_m_s2);
+  const double acc_max = kGravity_m_s2 + params_.acc_norm_tolerance_m_s2;
+  coeffs_.acc_norm_min_sq = acc_min * acc_min;
+  coeffs_.acc_norm_max_sq = acc_max * acc_max;
+  coeffs_.rotation_min_abs_dot = std::cos(0.5 * params_.rotation_deviation_threshold_rad);
+}
+
+void ZeroPoseDetector::clear_run() {
+  state_.window_head = 0;
+  state_.window_count = 0;
+  state_.q_sum.setZero();
+  state_.acc_upper_sum_m_s2.setZero();
+  state_.acc_fore_sum_m_s2.setZero();
+  state_.run_samples = 0;
+  state_.run_captured = false;
+}
+
+void ZeroPoseDetector::request_rezero() {
+  state_.rezero_pending = true;
+  clear_run();  // the new zero must come from a still period that starts after the request
+}
+
+void ZeroPoseDetector::reset() {
+  clear_run();
+  state_.consecutive_bad_samples = 0;
+  state_.has_zero = false;
+  state_.rezero_pending = false;
+  state_.sample_index = 0;
+  state_.zero = ZeroPose{};
+}
+
+StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upper,
+                                      const Vec3& gyr_fore, const Vec3& acc_fore,
+                                      const Eigen::Vector4d& q) const {
+  if (gyr_upper.squaredNorm() > coeffs_.gyro_threshold_sq) return StillCheck::upper_rotating;
+  if (gyr_fore.squaredNorm() > coeffs_.gyro_threshold_sq) return StillCheck::fore_rotating;
+  const double acc_upper_sq = acc_upper.squaredNorm();
+  if (acc_upper_sq < coeffs_.acc_norm_min_sq || acc_upper_sq > coeffs_.acc_norm_max_sq) {
+    return StillCheck::upper_acc_norm;
+  }
+  const double acc_fore_sq = acc_fore.squaredNorm();
+  if (acc_fore_sq < coeffs_.acc_norm_min_sq || acc_fore_sq > coeffs_.acc_norm_max_sq) {
+    return StillCheck::fore_acc_norm;
+  }
+  if (state_.window_count == 0) return StillCheck::still;
+  const double inv_count = 1.0 / static_cast<double>(state_.window_count);
+  if ((acc_upper - state_.acc_upper_sum_m_s2 * inv_count).squaredNorm() >
+      coeffs_.acc_deviation_threshold_sq) {
+    return StillCheck::upper_acc_changing;
+  }
+  if ((acc_fore - state_.acc_fore_sum_m_s2 * inv_count).squaredNorm() >
+      coeffs_.acc_deviation_threshold_sq) {
+    return StillCheck::fore_acc_changing;
+  }
+  // |q . mean| = cos(angle/2) between the two rotations; the aligned window sum is never near zero.
+  const double sum_norm = state_.q_sum.norm();
+  if (!(std::fabs(q.dot(state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) {
+    return StillCheck::relative_rotation_changing;
+  }
+  return StillCheck::still;
+}
+
+void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_upper,
+                                  const Vec3& acc_fore) {
+  // q and -q are the same rotation: align to the window before summing, or the mean cancels.
+  const Eigen::Vector4d aligned = (state_.window_count > 0 && q.dot(state_.q_sum) < 0.0) ? -q : q;
+  if (state_.window_count >= coeffs_.hold_samples) {
+    const ZeroPoseState::StillSample& oldest = state_.window[state_.window_head];
+    state_.q_sum -= oldest.q_wxyz;
+    state_.acc_upper_sum_m_s2 -= oldest.acc_upper_m_s2;
+    state_.acc_fore_sum_m_s2 -= oldest.acc_fore_m_s2;
+    state_.window_head = (state_.window_head + 1) % kZeroPoseMaxHoldSamples;
+    --state_.window_count;
+  }
+  const uint32_t slot = (state_.window_head + state_.window_count) % kZeroPoseMaxHoldSamples;
+  ZeroPoseState::StillSample& s = state_.window[slot];
+  s.q_wxyz = aligned;
+  s.acc_upper_m_s2 = acc_upper;
+  s.acc_fore_m_s2 = acc_fore;
+  state_.q_sum += aligned;
+  state_.acc_upper_sum_m_s2 += acc_upper;
+  state_.acc_fore_sum_m_s2 += acc_fore;
+  ++state_.window_count;
+  if (state_.run_samples < std::numeric_limits<uint32_t>::max()) ++state_.run_samples;
+}
+
+void ZeroPoseDetector::write_zero() {
+  const double n = static_cast<double>(state_.window_count);
+  const double sum_norm = state_.q_sum.norm();
+  if (!(sum_norm > 0.0) || !std::isfinite(sum_norm)) return;  // unreachable for aligned samples
+  Eigen::Vector4d mean = state_.q_sum / sum_norm;
+  if (mean(0) < 0.0) mean = -mean;
+  ZeroPose& z = state_.zero;
+  z.q_upper_from_fore = Quat(mean(0), mean(1), mean(2), mean(3));
+  z.r_upper_from_fore = z.q_upper_from_fore.toRotationMatrix();
+  const Vec3 acc_upper = state_.acc_upper_sum_m_s2 / n;
+  const Vec3 acc_fore = state_.acc_fore_sum_m_s2 / n;
+  z.acc_norm_upper_m_s2 = acc_upper.norm();
+  z.acc_norm_fore_m_s2 = acc_fore.norm();
+  if (z.acc_norm_upper_m_s2 > 0.0) z.acc_dir_upper = acc_upper / z.acc_norm_upper_m_s2;
+  if (z.acc_norm_fore_m_s2 > 0.0) z.acc_dir_fore = acc_fore / z.acc_norm_fore_m_s2;
+  // |sum q| / n is the mean of cos(angle_i / 2) about the mean; cos(x/2) ~ 1 - x^2/8.
+  z.rotation_spread_rad = std::sqrt(std::max(0.0, 8.0 * (1.0 - sum_norm / n)));
+  z.samples = state_.window_count;
+  z.last_sample_index = state_.sample_index - 1;
+}
+
+ZeroPoseStatus ZeroPoseDetector::make_status(StillCheck check, ZeroPoseEvent event) const {
+  ZeroPoseStatus s;
+  s.check = check;
+  s.event = event;
+  s.window_samples = state_.window_count;
+  s.run_samples = state_.run_samples;
+  s.has_zero = state_.has_zero;
+  s.rezero_pending = state_.rezero_pending;
+  return s;
+}
+
+ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3& acc_upper_m_s2,
+                                        const Vec3& gyr_fore_rad_s, const Vec3& acc_fore_m_s2,
+                                        const Quat& q_upper_from_fore) {
+  ++state_.sample_index;
+  Eigen::Vector4d q(q_upper_from_fore.w(), q_upper_from_fore.x(), q_upper_from_fore.y(),
+                    q_upper_from_fore.z());
+  const double q_norm = q.norm();
+  const bool finite = gyr_upper_rad_s.allFinite() && acc_upper_m_s2.allFinite() &&
+                      gyr_fore_rad_s.allFinite() && acc_fore_m_s2.allFinite() && q.allFinite();
+  if (!finite || !(q_norm >= kMinQuatNorm && q_norm <= kMaxQuatNorm)) {
+    // Skipped: neither counted nor averaged. A long gap restarts the run.
+    if (state_.consecutive_bad_samples < std::numeric_limits<uint32_t>::max()) {
+      ++state_.consecutive_bad_samples;
+    }
+    if (state_.consecutive_bad_samples > params_.max_consecutive_bad_samples) clear_run();
+    return make_status(StillCheck::bad_sample, ZeroPoseEvent::none);
+  }
+  state_.consecutive_bad_samples = 0;
+  q /= q_norm;
+
+  const StillCheck check =
+      classify(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);
+  switch (check) {
+    case StillCheck::still:
+      break;
+    case StillCheck::upper_acc_changing:
+    case StillCheck::fore_acc_changing:
+    case StillCheck::relative_rotation_changing:
+      // Still by itself but not like the window: a new run starts with this sample.
+      clear_run();
+      break;
+    default:
+      clear_run();
+      return make_status(check, ZeroPoseEvent::none);
+  }
+  push_still(q, acc_upper_m_s2, acc_fore_m_s2);
+
+  ZeroPoseEvent event = ZeroPoseEvent::none;
+  if (state_.window_count >= coeffs_.hold_samples) {
+    if (!state_.run_captured && (!state_.has_zero || state_.rezero_pending)) {
+      write_zero();
+      state_.has_zero = true;
+      state_.rezero_pending = false;
+      state_.run_captured = true;
+      event = ZeroPoseEvent::captured;
+    } else if (state_.run_captured && params_.refine_while_still) {
+      write_zero();
+      event = ZeroPoseEvent::refined;
+    }
+  }
+  return make_status(check, event);
+}
+
+ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3& acc_upper_m_s2,
+                                        const Vec3& gyr_fore_rad_s, const Vec3& acc_fore_m_s2,
+                                        const Mat3& r_upper_from_fore) {
+  // A non-finite matrix yields a non-finite quaternion, which the main overload rejects.
+  const Quat q(r_upper_from_fore);
+  return update(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);
+}
+
+ZeroPoseStatus ZeroPoseDetector::update(const PairedSample& sample, const Quat& q_upper_from_fore) {
+  return update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
+                sample.fore.acc_m_s2, q_upper_from_fore);
+}
+
+}  // namespace elbowcal

@@ -1,0 +1,480 @@
+// Tests of the zero-pose detector (elbowcal/zero_pose.hpp) on synthetic two-IMU data with
+// MTw-class noise: gyro 0.1 deg/s per sample, bias up to 0.5 deg/s per axis, accel 0.03 m/s^2.
+#include "elbowcal/zero_pose.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <memory>
+#include <new>
+#include <random>
+
+// Counting global operator new: proves update() does not allocate.
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+// noinline: GCC must not pair the inlined malloc/free and warn about a mismatch.
+__attribute__((noinline)) void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace elbowcal {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Angle between two rotations [rad].
+double rotation_angle(const Quat& p, const Quat& q) {
+  const Quat d = p.conjugate() * q;
+  return 2.0 * std::atan2(d.vec().norm(), std::fabs(d.w()));
+}
+double vector_angle(const Vec3& u, const Vec3& v) { return std::atan2(u.cross(v).norm(), u.dot(v)); }
+
+struct Pose {
+  Mat3 r_upper_to_earth = Mat3::Identity();  // R1
+  Mat3 r_fore_to_earth = Mat3::Identity();   // R2
+  Quat q_upper_from_fore() const { return Quat(r_upper_to_earth.transpose() * r_fore_to_earth); }
+  Vec3 up_upper() const { return r_upper_to_earth.transpose() * Vec3::UnitZ(); }
+  Vec3 up_fore() const { return r_fore_to_earth.transpose() * Vec3::UnitZ(); }
+};
+
+// Feeds a detector with synthetic still or moving samples of an IMU pair.
+class Feed {
+ public:
+  explicit Feed(uint64_t seed, double gyro_bias_rad_s = 0.5 * kRadPerDeg) : gen_(seed) {
+    std::uniform_real_distribution<double> u(-gyro_bias_rad_s, gyro_bias_rad_s);
+    bias_upper_ = Vec3(u(gen_), u(gen_), u(gen_));
+    bias_fore_ = Vec3(u(gen_), u(gen_), u(gen_));
+    pose = random_pose();
+  }
+
+  Pose random_pose() {
+    Pose p;
+    p.r_upper_to_earth = random_rotation();
+    p.r_fore_to_earth = random_rotation();
+    return p;
+  }
+  Mat3 random_rotation() {
+    Quat q(normal(), normal(), normal(), normal());
+    q.normalize();
+    return q.toRotationMatrix();
+  }
+
+  // One still sample of `pose`. rel_offset is added to R(1<-2) (e.g. a filter still settling).
+  ZeroPoseStatus still(ZeroPoseDetector& det, const Quat& rel_offset = Quat::Identity()) {
+    const Vec3 gyr1 = bias_upper_ + noise3(gyro_noise_rad_s);
+    const Vec3 gyr2 = bias_fore_ + noise3(gyro_noise_rad_s);
+    const Vec3 acc1 = pose.up_upper() * kGravity_m_s2 + noise3(acc_noise_m_s2);
+    const Vec3 acc2 = pose.up_fore() * kGravity_m_s2 + noise3(acc_noise_m_s2);
+    Quat q = pose.q_upper_from_fore() * rel_offset * small_rotation(rel_noise_rad);
+    if (flip_signs && std::bernoulli_distribution(0.5)(gen_)) q.coeffs() = -q.coeffs();
+    return det.update(gyr1, acc1, gyr2, acc2, q);
+  }
+
+  // n samples of both segments (or the forearm only) rotating at about rate_rad_s, moving the pose.
+  ZeroPoseStatus move(ZeroPoseDetector& det, int n, double rate_rad_s = 40.0 * kRadPerDeg,
+                      bool upper_moves = true) {
+    const Vec3 axis1 = random_unit();
+    const Vec3 axis2 = random_unit();
+    ZeroPoseStatus s;
+    for (int i = 0; i < n; ++i) {
+      const double phase = 2.0 * kPi * static_cast<double>(i) / 100.0;
+      const Vec3 w1 = upper_moves ? Vec3(axis1 * (rate_rad_s * (0.6 + 0.4 * std::sin(phase))))
+                                  : Vec3::Zero();
+      const Vec3 w2 = axis2 * (rate_rad_s * (0.6 + 0.4 * std::cos(phase)));
+      pose.r_upper_to_earth = pose.r_upper_to_earth * rotation_vector(w1 * kDt);
+      pose.r_fore_to_earth = pose.r_fore_to_earth * rotation_vector(w2 * kDt);
+      const Vec3 lin1 = noise3(1.0);  // lever-arm accelerations
+      const Vec3 lin2 = noise3(1.0);
+      s = det.update(w1 + bias_upper_ + noise3(gyro_noise_rad_s),
+                     pose.up_upper() * kGravity_m_s2 + lin1 + noise3(acc_noise_m_s2),
+                     w2 + bias_fore_ + noise3(gyro_noise_rad_s),
+                     pose.up_fore() * kGravity_m_s2 + lin2 + noise3(acc_noise_m_s2),
+                     pose.q_upper_from_fore() * small_rotation(rel_noise_rad));
+    }
+    return s;
+  }
+
+  Vec3 random_unit() { return Vec3(normal(), normal(), normal()).normalized(); }
+  Vec3 noise3(double sd) { return Vec3(normal() * sd, normal() * sd, normal() * sd); }
+  Quat small_rotation(double sd_rad) { return Quat(rotation_vector(noise3(sd_rad))); }
+  static Mat3 rotation_vector(const Vec3& v) {
+    const double angle = v.norm();
+    if (angle == 0.0) return Mat3::Identity();
+    return Eigen::AngleAxisd(angle, v / angle).toRotationMatrix();
+  }
+
+  static constexpr double kDt = 0.01;
+  Pose pose;
+  bool flip_signs = false;
+  double gyro_noise_rad_s = 0.1 * kRadPerDeg;
+  double acc_noise_m_s2 = 0.03;
+  double rel_noise_rad = 0.1 * kRadPerDeg;  // orientation-filter jitter of R(1<-2), per axis
+
+ private:
+  double normal() { return std::normal_distribution<double>(0.0, 1.0)(gen_); }
+  std::mt19937_64 gen_;
+  Vec3 bias_upper_;
+  Vec3 bias_fore_;
+};
+
+// Tolerances: the zero's R(1<-2) error is ~0.1 deg / sqrt(100) per axis, the accel direction's
+// ~0.03 / 9.81 / sqrt(100) rad per axis (0.018 deg); both bounds are > 5 sigma.
+void expect_zero_matches(const ZeroPose& z, const Pose& pose, double tol_rad = 0.05 * kRadPerDeg,
+                         double acc_tol_rad = 0.1 * kRadPerDeg) {
+  EXPECT_LT(rotation_angle(z.q_upper_from_fore, pose.q_upper_from_fore()), tol_rad);
+  EXPECT_LT((z.r_upper_from_fore - pose.q_upper_from_fore().toRotationMatrix()).cwiseAbs().maxCoeff(),
+            2.0 * tol_rad);
+  EXPECT_LT(vector_angle(z.acc_dir_upper, pose.up_upper()), acc_tol_rad);
+  EXPECT_LT(vector_angle(z.acc_dir_fore, pose.up_fore()), acc_tol_rad);
+  EXPECT_NEAR(z.acc_dir_upper.norm(), 1.0, 1e-12);
+  EXPECT_NEAR(z.acc_dir_fore.norm(), 1.0, 1e-12);
+  EXPECT_NEAR(z.acc_norm_upper_m_s2, kGravity_m_s2, 0.02);
+  EXPECT_NEAR(z.acc_norm_fore_m_s2, kGravity_m_s2, 0.02);
+  EXPECT_GE(z.q_upper_from_fore.w(), 0.0);
+}
+
+// The detector is big (its ring); keep it off the test's stack.
+std::unique_ptr<ZeroPoseDetector> make_detector(const ZeroPoseParams& p = {}) {
+  return std::make_unique<ZeroPoseDetector>(p);
+}
+
+TEST(ZeroPose, CapturesAfterHoldTimeAndAveragesTheStillPose) {
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    auto det = make_detector();
+    ASSERT_EQ(det->coefficients().hold_samples, 100U);
+    Feed feed(seed);
+    for (int i = 0; i < 99; ++i) {
+      const ZeroPoseStatus s = feed.still(*det);
+      ASSERT_EQ(s.check, StillCheck::still) << "seed " << seed << " sample " << i;
+      ASSERT_EQ(s.event, ZeroPoseEvent::none);
+      ASSERT_FALSE(s.has_zero);
+      ASSERT_EQ(s.window_samples, static_cast<uint32_t>(i + 1));
+    }
+    const ZeroPoseStatus s = feed.still(*det);
+    EXPECT_EQ(s.event, ZeroPoseEvent::captured) << "seed " << seed;
+    ASSERT_TRUE(det->has_zero());
+    EXPECT_EQ(det->zero_pose().samples, 100U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, 99U);
+    expect_zero_matches(det->zero_pose(), feed.pose);
+    // Jitter 0.1 deg per axis: RMS angle ~0.17 deg.
+    EXPECT_GT(det->zero_pose().rotation_spread_rad, 0.1 * kRadPerDeg);
+    EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.3 * kRadPerDeg);
+    // The still run goes on: the zero is refined over the latest window.
+    for (int i = 0; i < 50; ++i) EXPECT_EQ(feed.still(*det).event, ZeroPoseEvent::refined);
+    EXPECT_EQ(det->zero_pose().samples, 100U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, 149U);
+    expect_zero_matches(det->zero_pose(), feed.pose);
+  }
+}
+
+TEST(ZeroPose, MotionBeforeHoldTimeRestarts) {
+  for (uint64_t seed = 11; seed <= 20; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    const Pose first = feed.pose;
+    for (int i = 0; i < 80; ++i) ASSERT_EQ(feed.still(*det).event, ZeroPoseEvent::none);
+    const ZeroPoseStatus moving = feed.move(*det, 50);
+    EXPECT_TRUE(moving.check == StillCheck::upper_rotating || moving.check == StillCheck::fore_rotating);
+    EXPECT_EQ(moving.window_samples, 0U);
+    EXPECT_FALSE(det->has_zero());
+    ASSERT_GT(rotation_angle(first.q_upper_from_fore(), feed.pose.q_upper_from_fore()), 5.0 * kRadPerDeg);
+    int captured_at = -1;
+    for (int i = 0; i < 150 && captured_at < 0; ++i) {
+      if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
+    }
+    EXPECT_EQ(captured_at, 99) << "seed " << seed;
+    ASSERT_TRUE(det->has_zero());
+    EXPECT_EQ(det->zero_pose().last_sample_index, 80U + 50U + 99U);
+    expect_zero_matches(det->zero_pose(), feed.pose);  // nothing of the first pose in it
+  }
+}
+
+TEST(ZeroPose, NaNSampleIsSkippedAndNotCounted) {
+  for (uint64_t seed = 21; seed <= 28; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    for (int i = 0; i < 40; ++i) feed.still(*det);
+    // One bad sample, in a different input per seed.
+    Vec3 g(0.0, 0.0, 0.0);
+    Vec3 a = feed.pose.up_upper() * kGravity_m_s2;
+    Vec3 a2 = feed.pose.up_fore() * kGravity_m_s2;
+    Quat q = feed.pose.q_upper_from_fore();
+    const int which = static_cast<int>(seed % 4);
+    Vec3 g_bad = g;
+    if (which == 0) g_bad.y() = kNaN;
+    if (which == 1) a.x() = std::numeric_limits<double>::infinity();
+    if (which == 2) a2.z() = kNaN;
+    if (which == 3) q.w() = kNaN;
+    const ZeroPoseStatus bad = det->update(which == 0 ? g_bad : g, a, g, a2, q);
+    EXPECT_EQ(bad.check, StillCheck::bad_sample);
+    EXPECT_EQ(bad.window_samples, 40U);  // not counted, run not restarted
+    int captured_at = -1;
+    for (int i = 0; i < 100 && captured_at < 0; ++i) {
+      if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
+    }
+    EXPECT_EQ(captured_at, 59) << "seed " << seed;  // 40 + 60 still samples, the NaN not among them
+    ASSERT_TRUE(det->has_zero());
+    EXPECT_EQ(det->zero_pose().last_sample_index, 100U);
+    EXPECT_TRUE(det->zero_pose().r_upper_from_fore.allFinite());
+    expect_zero_matches(det->zero_pose(), feed.pose);
+  }
+}
+
+TEST(ZeroPose, LongNaNBurstRestartsTheRun) {
+  for (uint64_t seed = 31; seed <= 35; ++seed) {
+    for (uint32_t burst : {10U, 11U}) {
+      auto det = make_detector();  // max_consecutive_bad_samples = 10
+      Feed feed(seed);
+      for (int i = 0; i < 40; ++i) feed.still(*det);
+      ZeroPoseStatus s;
+      for (uint32_t i = 0; i < burst; ++i) {
+        s = det->update(Vec3::Constant(kNaN), Vec3::Constant(kNaN), Vec3::Zero(), Vec3::Zero(),
+                        Quat::Identity());
+        EXPECT_EQ(s.check, StillCheck::bad_sample);
+      }
+      EXPECT_EQ(s.window_samples, burst > 10U ? 0U : 40U);
+      int captured_at = -1;
+      for (int i = 0; i < 200 && captured_at < 0; ++i) {
+        if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
+      }
+      EXPECT_EQ(captured_at, burst > 10U ? 99 : 59) << "seed " << seed << " burst " << burst;
+    }
+  }
+}
+
+TEST(ZeroPose, RezeroRequestMakesTheNextStillPeriodTheZero) {
+  for (uint64_t seed = 41; seed <= 48; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    for (int i = 0; i < 150; ++i) feed.still(*det);
+    ASSERT_TRUE(det->has_zero());
+    const Pose first = feed.pose;
+    const Quat first_zero = det->zero_pose().q_upper_from_fore;
+    feed.move(*det, 150, 40.0 * kRadPerDeg, /*upper_moves=*/false);  // changes R(1<-2) by ~35 deg
+    ASSERT_GT(rotation_angle(first.q_upper_from_fore(), feed.pose.q_upper_from_fore()), 10.0 * kRadPerDeg);
+    // Still again in a new pose: without a request the zero must not change.
+    for (int i = 0; i < 300; ++i) {
+      const ZeroPoseStatus s = feed.still(*det);
+      ASSERT_EQ(s.event, ZeroPoseEvent::none);
+      ASSERT_EQ(s.check, StillCheck::still);
+    }
+    EXPECT_EQ(det->zero_pose().q_upper_from_fore.coeffs(), first_zero.coeffs());
+    expect_zero_matches(det->zero_pose(), first);
+    // A request while still: the hold restarts at the request.
+    det->request_rezero();
+    EXPECT_TRUE(det->rezero_pending());
+    EXPECT_TRUE(det->has_zero());  // the old zero stays usable meanwhile
+    int captured_at = -1;
+    for (int i = 0; i < 150 && captured_at < 0; ++i) {
+      const ZeroPoseStatus s = feed.still(*det);
+      if (s.event == ZeroPoseEvent::captured) captured_at = i;
+      if (captured_at < 0) {
+        ASSERT_TRUE(s.rezero_pending);
+        ASSERT_EQ(det->zero_pose().q_upper_from_fore.coeffs(), first_zero.coeffs());
+      }
+    }
+    EXPECT_EQ(captured_at, 99) << "seed " << seed;
+    EXPECT_FALSE(det->rezero_pending());
+    expect_zero_matches(det->zero_pose(), feed.pose);
+    EXPECT_GT(rotation_angle(det->zero_pose().q_upper_from_fore, first_zero), 5.0 * kRadPerDeg);
+    // A request, then motion, then stillness: the still period after the motion is the zero.
+    det->request_rezero();
+    for (int i = 0; i < 30; ++i) feed.still(*det);
+    feed.move(*det, 60);
+    for (int i = 0; i < 100; ++i) feed.still(*det);
+    EXPECT_FALSE(det->rezero_pending());
+    expect_zero_matches(det->zero_pose(), feed.pose);
+  }
+}
+
+TEST(ZeroPose, NoFalseRestartsUnderMtwNoiseWithMaximumBias) {
+  for (uint64_t seed = 51; seed <= 60; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    // Worst case for the gyro check: 0.5 deg/s on every axis (0.87 deg/s norm), doubled noise.
+    feed.gyro_noise_rad_s = 0.2 * kRadPerDeg;
+    feed.acc_noise_m_s2 = 0.06;
+    for (int i = 0; i < 6000; ++i) {  // 60 s
+      const ZeroPoseStatus s = feed.still(*det);
+      ASSERT_EQ(s.check, StillCheck::still) << "seed " << seed << " sample " << i;
+      ASSERT_EQ(s.run_samples, static_cast<uint32_t>(i + 1));
+    }
+    expect_zero_matches(det->zero_pose(), feed.pose, 0.1 * kRadPerDeg, 0.2 * kRadPerDeg);
+  }
+}
+
+TEST(ZeroPose, SlowMotionIsNotStill) {
+  for (uint64_t seed = 61; seed <= 66; ++seed) {
+    // A slow 4 deg/s rotation of one segment.
+    auto det = make_detector();
+    Feed feed(seed);
+    const ZeroPoseStatus s = feed.move(*det, 1000, 4.0 * kRadPerDeg);
+    EXPECT_FALSE(det->has_zero());
+    EXPECT_NE(s.check, StillCheck::still);
+
+    // Gyros still but the upper arm's accel steps by 1 m/s^2 every 0.5 s (a disturbance the
+    // gyro does not see): every step restarts the run, nothing is captured.
+    auto det2 = make_detector();
+    Feed feed2(seed);
+    int restarts = 0;
+    for (int i = 0; i < 1000; ++i) {
+      const Vec3 step = Vec3::UnitX() * (((i / 50) % 2 == 0) ? 0.0 : 1.0);
+      const ZeroPoseStatus s2 = det2->update(
+          Vec3::Zero(), feed2.pose.up_upper() * kGravity_m_s2 + step + feed2.noise3(0.03),
+          Vec3::Zero(), feed2.pose.up_fore() * kGravity_m_s2 + feed2.noise3(0.03),
+          feed2.pose.q_upper_from_fore());
+      if (s2.check == StillCheck::upper_acc_changing) ++restarts;
+      ASSERT_NE(s2.event, ZeroPoseEvent::captured) << i;
+    }
+    EXPECT_EQ(restarts, 19);
+
+    // Gyros and accels still but R(1<-2) drifting at 5 deg/s (a filter not converged yet).
+    auto det3 = make_detector();
+    Feed feed3(seed);
+    const Vec3 drift_axis = feed3.random_unit();
+    int rotation_restarts = 0;
+    for (int i = 0; i < 1000; ++i) {
+      const Quat drift(Eigen::AngleAxisd(5.0 * kRadPerDeg * 0.01 * i, drift_axis));
+      const ZeroPoseStatus s3 = feed3.still(*det3, drift);
+      if (s3.check == StillCheck::relative_rotation_changing) ++rotation_restarts;
+      ASSERT_NE(s3.event, ZeroPoseEvent::captured) << i;
+    }
+    EXPECT_GT(rotation_restarts, 10);
+    EXPECT_FALSE(det3->has_zero());
+
+    // A shock: the forearm's accel norm far from g.
+    auto det4 = make_detector();
+    const ZeroPoseStatus s4 = det4->update(Vec3::Zero(), Vec3(0, 0, 9.81), Vec3::Zero(),
+                                           Vec3(0, 0, 13.0), Quat::Identity());
+    EXPECT_EQ(s4.check, StillCheck::fore_acc_norm);
+  }
+}
+
+TEST(ZeroPose, QuaternionSignFlipsDoNotCancelTheAverage) {
+  for (uint64_t seed = 71; seed <= 80; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    feed.flip_signs = true;
+    // Include a pose near 180 deg relative rotation (w ~ 0), where naive averaging also fails.
+    if (seed % 2 == 0) {
+      const Vec3 axis = feed.random_unit();
+      feed.pose.r_fore_to_earth =
+          feed.pose.r_upper_to_earth * Eigen::AngleAxisd(kPi - 1e-3, axis).toRotationMatrix();
+    }
+    for (int i = 0; i < 100; ++i) feed.still(*det);
+    ASSERT_TRUE(det->has_zero());
+    expect_zero_matches(det->zero_pose(), feed.pose);
+    EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.3 * kRadPerDeg);
+  }
+}
+
+TEST(ZeroPose, RefinementFollowsASettlingFilterUnlessDisabled) {
+  for (uint64_t seed = 81; seed <= 86; ++seed) {
+    for (bool refine : {true, false}) {
+      ZeroPoseParams p;
+      p.refine_while_still = refine;
+      auto det = make_detector(p);
+      Feed feed(seed);
+      // R(1<-2) starts 1.5 deg off and settles exponentially (tau 1 s), slow enough to be still.
+      const Vec3 axis = feed.random_unit();
+      Quat captured = Quat::Identity();
+      for (int i = 0; i < 800; ++i) {
+        const double off = 1.5 * kRadPerDeg * std::exp(-0.01 * i / 1.0);
+        const ZeroPoseStatus s = feed.still(*det, Quat(Eigen::AngleAxisd(off, axis)));
+        ASSERT_EQ(s.check, StillCheck::still) << i;
+        if (s.event == ZeroPoseEvent::captured) captured = det->zero_pose().q_upper_from_fore;
+        ASSERT_EQ(s.event, i < 99 ? ZeroPoseEvent::none
+                           : i == 99 ? ZeroPoseEvent::captured
+                           : refine  ? ZeroPoseEvent::refined
+                                     : ZeroPoseEvent::none);
+      }
+      const double capture_err = rotation_angle(captured, feed.pose.q_upper_from_fore());
+      const double final_err =
+          rotation_angle(det->zero_pose().q_upper_from_fore, feed.pose.q_upper_from_fore());
+      EXPECT_GT(capture_err, 0.7 * kRadPerDeg);
+      if (refine) {
+        EXPECT_LT(final_err, 0.05 * kRadPerDeg);
+      } else {
+        EXPECT_EQ(final_err, capture_err);
+      }
+    }
+  }
+}
+
+TEST(ZeroPose, MatrixInputAndPairedSampleOverloadsAgree) {
+  for (uint64_t seed = 91; seed <= 94; ++seed) {
+    auto det_q = make_detector();
+    auto det_m = make_detector();
+    auto det_p = make_detector();
+    Feed feed(seed);
+    const Quat q = feed.pose.q_upper_from_fore();
+    PairedSample ps;
+    ps.upper.acc_m_s2 = feed.pose.up_upper() * kGravity_m_s2;
+    ps.fore.acc_m_s2 = feed.pose.up_fore() * kGravity_m_s2;
+    for (int i = 0; i < 100; ++i) {
+      det_q->update(ps.upper.gyr_rad_s, ps.upper.acc_m_s2, ps.fore.gyr_rad_s, ps.fore.acc_m_s2, q);
+      det_m->update(ps.upper.gyr_rad_s, ps.upper.acc_m_s2, ps.fore.gyr_rad_s, ps.fore.acc_m_s2,
+                    q.toRotationMatrix());
+      det_p->update(ps, q);
+    }
+    ASSERT_TRUE(det_q->has_zero() && det_m->has_zero() && det_p->has_zero());
+    EXPECT_LT(rotation_angle(det_q->zero_pose().q_upper_from_fore, q), 1e-12);
+    EXPECT_LT(rotation_angle(det_m->zero_pose().q_upper_from_fore, q), 1e-12);
+    EXPECT_EQ(det_p->zero_pose().q_upper_from_fore.coeffs(), det_q->zero_pose().q_upper_from_fore.coeffs());
+    Mat3 bad = q.toRotationMatrix();
+    bad(1, 2) = kNaN;
+    EXPECT_EQ(det_m->update(Vec3::Zero(), ps.upper.acc_m_s2, Vec3::Zero(), ps.fore.acc_m_s2, bad).check,
+              StillCheck::bad_sample);
+    EXPECT_EQ(det_q->update(Vec3::Zero(), ps.upper.acc_m_s2, Vec3::Zero(), ps.fore.acc_m_s2,
+                            Quat(0.0, 0.0, 0.0, 0.0)).check,
+              StillCheck::bad_sample);
+  }
+}
+
+TEST(ZeroPose, ParametersAreSanitised) {
+  ZeroPoseParams p;
+  p.hold_time_s = 100.0;
+  EXPECT_EQ(ZeroPoseDetector(p).coefficients().hold_samples, kZeroPoseMaxHoldSamples);
+  p.hold_time_s = 1e-6;
+  EXPECT_EQ(ZeroPoseDetector(p).coefficients().hold_samples, 1U);
+  p.hold_time_s = kNaN;
+  p.sample_rate_hz = -5.0;
+  p.gyro_still_threshold_rad_s = 0.0;
+  p.acc_deviation_threshold_m_s2 = kNaN;
+  auto det = make_detector(p);
+  EXPECT_EQ(det->coefficients().hold_samples, 100U);
+  EXPECT_EQ(det->params().gyro_still_threshold_rad_s, ZeroPoseParams{}.gyro_still_threshold_rad_s);
+  EXPECT_EQ(det->params().acc_deviation_threshold_m_s2, ZeroPoseParams{}.acc_deviation_threshold_m_s2);
+  ZeroPoseParams fast;
+  fast.sample_rate_hz = 400.0;
+  fast.hold_time_s = 0.5;
+  EXPECT_EQ(ZeroPoseDetector(fast).coefficients().hold_samples, 200U);
+}
+
+TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {
+  auto det = make_detector();
+  Feed feed(101);
+  feed.still(*det);
+  const long before = g_allocations.load();
+  for (int round = 0; round < 5; ++round) {
+    for (int i = 0; i < 700; ++i) feed.still(*det);  // wraps the ring several times
+    feed.move(*det, 30);
+  }
+  const long after = g_allocations.load();
+  EXPECT_EQ(after, before);
+  EXPECT_TRUE(det->has_zero());
+  det->reset();
+  EXPECT_FALSE(det->has_zero());
+  EXPECT_EQ(det->state().window_count, 0U);
+}
+
+}  // namespace
+}  // namespace elbowcal
