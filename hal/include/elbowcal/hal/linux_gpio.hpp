@@ -23,8 +23,8 @@ struct GpioInputOptions {
   const char* consumer = "elbowd";    ///< label shown by gpioinfo
 };
 
-/// The libgpiod API this build uses (1 or 2).
-int gpiod_api_version();
+/// The libgpiod API this build uses (1 or 2; set by CMake from the pkg-config version).
+int libgpiod_api();
 
 class LinuxGpioInput final : public EdgeEventSource {
  public:
