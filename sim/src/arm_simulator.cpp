@@ -1,0 +1,368 @@
+#include "elbowcal/sim/arm_simulator.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace elbowcal::sim {
+
+namespace {
+
+// Rodrigues: rotation by angle_rad about the unit axis.
+Mat3 rotation(const Vec3& axis, double angle_rad) {
+  return Eigen::AngleAxisd(angle_rad, axis).toRotationMatrix();
+}
+
+// Builds a chain of rotations from its right end: `tail` is the product of every factor to the right
+// of the one being added. For R = H Rot(n, q(t)) T, dR/dt = R [T^T n q']x, so each joint adds
+// T^T n q' to the body-frame angular rate: exact, no numerical differentiation.
+struct ChainBuilder {
+  Mat3 tail = Mat3::Identity();
+  Vec3 body_rate = Vec3::Zero();
+
+  void constant(const Mat3& c) { tail = c * tail; }
+  void joint(const Vec3& axis, const Scalar3& angle) {
+    body_rate += tail.transpose() * (axis * angle.rate);
+    tail = rotation(axis, angle.value) * tail;
+  }
+};
+
+// Body frame B (and the upper arm U at zero shoulder angles): x anterior, y up, z to the right.
+// At heading 0 the body faces north, so B -> ENU maps x->north, y->up, z->east.
+Mat3 body_to_enu_at_heading_zero() {
+  Mat3 m;
+  m.col(0) = Vec3(0.0, 1.0, 0.0);
+  m.col(1) = Vec3(0.0, 0.0, 1.0);
+  m.col(2) = Vec3(1.0, 0.0, 0.0);
+  return m;
+}
+
+bool finite_nonneg(double x) { return std::isfinite(x) && x >= 0.0; }
+bool finite_pos(double x) { return std::isfinite(x) && x > 0.0; }
+
+MultiSine draw_multisine(Rng& rng, std::size_t terms, double amplitude, double freq_min_hz, double freq_max_hz) {
+  // Random weights normalised to sum 1, so |value| <= amplitude always.
+  MultiSine m;
+  m.terms = terms;
+  double total = 0.0;
+  for (std::size_t k = 0; k < terms; ++k) {
+    m.amplitude[k] = rng.uniform(0.3, 1.0);
+    total += m.amplitude[k];
+    m.freq_hz[k] = rng.uniform(freq_min_hz, freq_max_hz);
+    m.phase_rad[k] = rng.uniform(0.0, 2.0 * kPi);
+  }
+  for (std::size_t k = 0; k < terms; ++k) m.amplitude[k] *= amplitude / total;
+  return m;
+}
+
+Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
+  const Vec3 helper = std::abs(bone_axis.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ();
+  const Vec3 p1 = bone_axis.cross(helper).normalized();
+  const Vec3 p2 = bone_axis.cross(p1);
+  const double around = rng.uniform(0.0, 2.0 * kPi);
+  return radius_m * (std::cos(around) * p1 + std::sin(around) * p2);
+}
+
+}  // namespace
+
+const char* to_string(Sensor s) { return s == Sensor::upper ? "upper" : "fore"; }
+
+std::string validate(const SimParams& p) {
+  std::ostringstream err;
+  if (!finite_pos(p.duration_s) || p.duration_s > 1e6) {
+    err << "duration_s must be in (0, 1e6] s, got " << p.duration_s;
+  } else if (!std::isfinite(p.rate_hz) || p.rate_hz < 1.0 || p.rate_hz > 10000.0) {
+    err << "rate_hz must be in [1, 10000] Hz, got " << p.rate_hz;
+  } else if (p.duration_s * p.rate_hz > 1e9) {
+    err << "duration_s * rate_hz must not exceed 1e9 samples";
+  } else if (!finite_nonneg(p.rest_s)) {
+    err << "rest_s must be finite and >= 0, got " << p.rest_s;
+  } else if (!finite_nonneg(p.noise.gyro_noise_rad_s) || !finite_nonneg(p.noise.gyro_bias_max_rad_s) ||
+             !finite_nonneg(p.noise.gyro_bias_walk_rad_s_sqrt_s) || !finite_nonneg(p.noise.acc_noise_m_s2) ||
+             !finite_nonneg(p.noise.acc_bias_max_m_s2) || !finite_nonneg(p.noise.mag_noise_uT)) {
+    err << "noise parameters must be finite and >= 0";
+  } else if (!p.earth_field_uT.allFinite() || p.earth_field_uT.norm() <= 0.0) {
+    err << "earth_field_uT must be finite and non-zero";
+  } else if (p.mag_disturbance_count > kMaxMagDisturbances) {
+    err << "at most " << kMaxMagDisturbances << " magnetic disturbances, got " << p.mag_disturbance_count;
+  } else if (!std::isfinite(p.motion.speed) || p.motion.speed <= 0.0 || p.motion.speed > 10.0) {
+    err << "motion.speed must be in (0, 10], got " << p.motion.speed;
+  } else if (!finite_pos(p.motion.ramp_s)) {
+    err << "motion.ramp_s must be > 0, got " << p.motion.ramp_s;
+  } else if (!finite_pos(p.geometry.upper_arm_length_m) || !finite_nonneg(p.geometry.imu1_from_shoulder_m) ||
+             !finite_nonneg(p.geometry.imu2_from_elbow_m) || !finite_nonneg(p.geometry.skin_offset_m) ||
+             !finite_nonneg(p.geometry.shoulder_from_trunk_axis_m) ||
+             !finite_nonneg(p.geometry.flexion_axis_tilt_max_deg) ||
+             !finite_nonneg(p.geometry.pronation_axis_tilt_max_deg)) {
+    err << "geometry parameters must be finite and >= 0 (upper_arm_length_m > 0)";
+  } else {
+    const MotionParams& m = p.motion;
+    const double values[] = {m.flexion_range_deg, m.pronation_amplitude_deg, m.elbow_freq_min_hz,
+                             m.elbow_freq_max_hz, m.shoulder_flexion_amplitude_deg,
+                             m.shoulder_abduction_amplitude_deg, m.shoulder_rotation_amplitude_deg,
+                             m.shoulder_freq_min_hz, m.shoulder_freq_max_hz, m.heading_amplitude_deg,
+                             m.heading_freq_min_hz, m.heading_freq_max_hz, m.trunk_sway_m,
+                             m.trunk_sway_freq_min_hz, m.trunk_sway_freq_max_hz, m.zero_upper_arm_tilt_max_deg,
+                             m.zero_humeral_rotation_max_deg, m.zero_flexion_min_deg, m.zero_flexion_max_deg,
+                             m.zero_pronation_max_deg};
+    for (double v : values) {
+      if (!finite_nonneg(v)) {
+        err << "motion parameters must be finite and >= 0";
+        break;
+      }
+    }
+    if (err.tellp() == 0) {
+      if (m.elbow_freq_min_hz > m.elbow_freq_max_hz || m.shoulder_freq_min_hz > m.shoulder_freq_max_hz ||
+          m.heading_freq_min_hz > m.heading_freq_max_hz || m.trunk_sway_freq_min_hz > m.trunk_sway_freq_max_hz ||
+          m.zero_flexion_min_deg > m.zero_flexion_max_deg) {
+        err << "motion ranges must have min <= max";
+      }
+    }
+    for (std::size_t i = 0; err.tellp() == 0 && i < p.mag_disturbance_count; ++i) {
+      const MagDisturbance& d = p.mag_disturbances[i];
+      if (!finite_nonneg(d.start_s) || !finite_pos(d.duration_s) || !finite_nonneg(d.edge_s)) {
+        err << "mag disturbance " << i + 1 << ": start_s >= 0, duration_s > 0 and edge_s >= 0 required";
+      } else if (!std::isfinite(d.angle_deg) || std::abs(d.angle_deg) > 180.0) {
+        err << "mag disturbance " << i + 1 << ": angle_deg must be in [-180, 180], got " << d.angle_deg;
+      } else if (!d.axis_enu.allFinite() || d.axis_enu.norm() < 1e-9) {
+        err << "mag disturbance " << i + 1 << ": axis_enu must be finite and non-zero";
+      }
+    }
+  }
+  return err.str();
+}
+
+struct ArmSimulator::Pose {
+  Mat3 upper_arm_to_enu = Mat3::Identity();  // R(E<-U)
+  Mat3 forearm_to_upper = Mat3::Identity();  // R(U<-F)
+  Mat3 imu1_to_enu = Mat3::Identity();       // R(E<-S1)
+  Mat3 imu2_to_enu = Mat3::Identity();       // R(E<-S2)
+  Vec3 imu1_rate_rad_s = Vec3::Zero();       // body frame of S1
+  Vec3 imu2_rate_rad_s = Vec3::Zero();       // body frame of S2
+  Vec3 imu1_position_m = Vec3::Zero();       // ENU
+  Vec3 imu2_position_m = Vec3::Zero();       // ENU
+  double flexion_offset_rad = 0.0;           // theta_f - zero
+  double pronation_offset_rad = 0.0;         // theta_p - zero
+};
+
+ArmSimulator::ArmSimulator(const SimParams& params)
+    : params_(params),
+      valid_(validate(params).empty()),
+      noise_upper_(params.noise, mix_seed(params.seed, 1)),
+      noise_fore_(params.noise, mix_seed(params.seed, 2)) {
+  // Every constant comes from one stream in a fixed order; the side, the noise and the magnetometer
+  // settings do not change it, so those can be varied on identical motion.
+  Rng rng(mix_seed(params.seed, 0));
+  const ArmGeometry& g = params_.geometry;
+  const MotionParams& m = params_.motion;
+
+  model_.mounting_upper = rng.rotation();
+  model_.mounting_fore = rng.rotation();
+  model_.flexion_axis_segment = rng.tilted(Vec3::UnitZ(), g.flexion_axis_tilt_max_deg * kRadPerDeg);
+  model_.pronation_axis_segment = rng.tilted(Vec3::UnitY(), g.pronation_axis_tilt_max_deg * kRadPerDeg);
+  model_.imu1_position_segment_m =
+      Vec3(0.0, -g.imu1_from_shoulder_m, 0.0) + perpendicular_offset(rng, Vec3::UnitY(), g.skin_offset_m);
+  model_.imu2_position_segment_m =
+      Vec3(0.0, -g.imu2_from_elbow_m, 0.0) + perpendicular_offset(rng, Vec3::UnitY(), g.skin_offset_m);
+
+  // Zero pose: upper arm near vertical, elbow slightly flexed, forearm below horizontal.
+  const double tilt = m.zero_upper_arm_tilt_max_deg * kRadPerDeg * std::sqrt(rng.uniform01());
+  const double tilt_dir = rng.uniform(0.0, 2.0 * kPi);
+  model_.shoulder_zero_rad[0] = tilt * std::cos(tilt_dir);
+  model_.shoulder_zero_rad[1] = tilt * std::sin(tilt_dir);
+  model_.shoulder_zero_rad[2] = rng.uniform(-1.0, 1.0) * m.zero_humeral_rotation_max_deg * kRadPerDeg;
+  model_.flexion_zero_rad = rng.uniform(m.zero_flexion_min_deg, m.zero_flexion_max_deg) * kRadPerDeg;
+  model_.pronation_zero_rad = rng.uniform(-1.0, 1.0) * m.zero_pronation_max_deg * kRadPerDeg;
+  model_.heading_zero_rad = rng.uniform(0.0, 2.0 * kPi);
+
+  // Elbow near 1 Hz: flexion = range/2 * (1 - sum of sines with weights summing to 1) stays in
+  // [0, range] above the zero pose; pronation is +-amplitude about it.
+  const double half_range = 0.5 * m.flexion_range_deg * kRadPerDeg;
+  model_.flexion_mean_rad = half_range;
+  model_.flexion = draw_multisine(rng, 3, half_range, m.elbow_freq_min_hz, m.elbow_freq_max_hz);
+  model_.pronation =
+      draw_multisine(rng, 3, m.pronation_amplitude_deg * kRadPerDeg, m.elbow_freq_min_hz, m.elbow_freq_max_hz);
+  const double shoulder_amp[3] = {m.shoulder_flexion_amplitude_deg, m.shoulder_abduction_amplitude_deg,
+                                  m.shoulder_rotation_amplitude_deg};
+  for (int i = 0; i < 3; ++i) {
+    model_.shoulder[i] =
+        draw_multisine(rng, 2, shoulder_amp[i] * kRadPerDeg, m.shoulder_freq_min_hz, m.shoulder_freq_max_hz);
+  }
+  model_.heading = draw_multisine(rng, 2, m.heading_amplitude_deg * kRadPerDeg, m.heading_freq_min_hz,
+                                  m.heading_freq_max_hz);
+  for (int i = 0; i < 3; ++i) {
+    const double amp = i == 2 ? 0.4 * m.trunk_sway_m : m.trunk_sway_m;
+    model_.trunk_sway[i] = draw_multisine(rng, 2, amp, m.trunk_sway_freq_min_hz, m.trunk_sway_freq_max_hz);
+  }
+
+  if (valid_) {
+    sample_count_ = static_cast<std::size_t>(std::floor(params_.duration_s * params_.rate_hz + 1e-6));
+  }
+}
+
+Vec3 ArmSimulator::flexion_axis_imu1() const {
+  return model_.mounting_upper.conjugate() * model_.flexion_axis_segment;
+}
+
+Vec3 ArmSimulator::pronation_axis_imu2() const {
+  return model_.mounting_fore.conjugate() * model_.pronation_axis_segment;
+}
+
+ArmSimulator::Pose ArmSimulator::pose_at(double t_s, bool with_rates) const {
+  const MotionParams& m = params_.motion;
+  const double speed = m.speed;
+  const double tau = t_s - params_.rest_s;  // time since motion onset
+  const Scalar3 ramp = smooth_ramp(tau, m.ramp_s / speed);
+
+  // q(t) = zero + ramp(tau) * motion(tau): C2 at the onset because ramp, ramp' and ramp'' vanish there.
+  auto ramped = [&](double zero, double mean, const MultiSine& motion) {
+    Scalar3 out;
+    out.value = zero;
+    if (ramp.value == 0.0) return out;
+    const Scalar3 s = motion.at(tau, speed);
+    const double v = mean + s.value;
+    out.value = zero + ramp.value * v;
+    out.rate = ramp.rate * v + ramp.value * s.rate;
+    out.accel = ramp.accel * v + 2.0 * ramp.rate * s.rate + ramp.value * s.accel;
+    return out;
+  };
+
+  const Scalar3 heading = ramped(model_.heading_zero_rad, 0.0, model_.heading);
+  const Scalar3 sh_flex = ramped(model_.shoulder_zero_rad[0], 0.0, model_.shoulder[0]);
+  const Scalar3 sh_abd = ramped(model_.shoulder_zero_rad[1], 0.0, model_.shoulder[1]);
+  const Scalar3 sh_rot = ramped(model_.shoulder_zero_rad[2], 0.0, model_.shoulder[2]);
+  const Scalar3 flexion = ramped(model_.flexion_zero_rad, model_.flexion_mean_rad, model_.flexion);
+  const Scalar3 pronation = ramped(model_.pronation_zero_rad, 0.0, model_.pronation);
+
+  Pose pose;
+  pose.flexion_offset_rad = flexion.value - model_.flexion_zero_rad;
+  pose.pronation_offset_rad = pronation.value - model_.pronation_zero_rad;
+  if (ramp.value == 0.0) {
+    pose.flexion_offset_rad = 0.0;  // exactly zero during the rest
+    pose.pronation_offset_rad = 0.0;
+  }
+
+  const Mat3 body0 = body_to_enu_at_heading_zero();
+  const Mat3 imu1_to_upper = model_.mounting_upper.toRotationMatrix();
+  const Mat3 imu2_to_fore = model_.mounting_fore.toRotationMatrix();
+
+  // Upper arm in earth: heading about ENU z, then shoulder flexion (about B's z, to the right),
+  // abduction (about x, anterior) and humeral rotation (about y, along the humerus).
+  auto add_upper_arm = [&](ChainBuilder& c) {
+    c.joint(Vec3::UnitY(), sh_rot);
+    c.joint(Vec3::UnitX(), sh_abd);
+    c.joint(Vec3::UnitZ(), sh_flex);
+    c.constant(body0);
+    c.joint(Vec3::UnitZ(), heading);
+  };
+
+  ChainBuilder c1;
+  c1.constant(imu1_to_upper);
+  add_upper_arm(c1);
+  pose.imu1_to_enu = c1.tail;
+  pose.imu1_rate_rad_s = c1.body_rate;
+
+  // Elbow: R(U<-F) = Rot(a_U, theta_f) * Rot(b_F, theta_p): flexion about a fixed in U, pronation
+  // about b fixed in F.
+  ChainBuilder c2;
+  c2.constant(imu2_to_fore);
+  c2.joint(model_.pronation_axis_segment, pronation);
+  c2.joint(model_.flexion_axis_segment, flexion);
+  pose.forearm_to_upper = rotation(model_.flexion_axis_segment, flexion.value) *
+                          rotation(model_.pronation_axis_segment, pronation.value);
+  add_upper_arm(c2);
+  pose.imu2_to_enu = c2.tail;
+  pose.imu2_rate_rad_s = c2.body_rate;
+  pose.upper_arm_to_enu = pose.imu1_to_enu * imu1_to_upper.transpose();
+  (void)with_rates;
+
+  // Positions: the trunk sways, the shoulder sits on a circle around the trunk's vertical axis.
+  Vec3 trunk = model_.trunk_centre_m;
+  for (int i = 0; i < 3; ++i) trunk[i] = ramped(model_.trunk_centre_m[i], 0.0, model_.trunk_sway[i]).value;
+  const double side_sign = params_.side == ArmSide::right ? 1.0 : -1.0;
+  const Mat3 body_to_enu = rotation(Vec3::UnitZ(), heading.value) * body0;
+  const Vec3 shoulder = trunk + body_to_enu * Vec3(0.0, 0.45, side_sign * params_.geometry.shoulder_from_trunk_axis_m);
+  const Vec3 elbow = shoulder + pose.upper_arm_to_enu * Vec3(0.0, -params_.geometry.upper_arm_length_m, 0.0);
+  pose.imu1_position_m = shoulder + pose.upper_arm_to_enu * model_.imu1_position_segment_m;
+  pose.imu2_position_m = elbow + pose.upper_arm_to_enu * (pose.forearm_to_upper * model_.imu2_position_segment_m);
+  return pose;
+}
+
+void ArmSimulator::positions_at(double t_s, Vec3& p_upper, Vec3& p_fore) const {
+  const Pose pose = pose_at(t_s, false);
+  p_upper = pose.imu1_position_m;
+  p_fore = pose.imu2_position_m;
+}
+
+Vec3 ArmSimulator::field_at(Sensor sensor, double t_s, double& angle_deg) const {
+  Vec3 field = params_.earth_field_uT;
+  angle_deg = 0.0;
+  for (std::size_t i = 0; i < params_.mag_disturbance_count && i < kMaxMagDisturbances; ++i) {
+    const MagDisturbance& d = params_.mag_disturbances[i];
+    if (d.sensor != sensor) continue;
+    const double w = smooth_window(t_s, d.start_s, d.duration_s, d.edge_s);
+    if (w == 0.0) continue;
+    const double angle = w * d.angle_deg;
+    field = rotation(d.axis_enu.normalized(), angle * kRadPerDeg) * field;
+    angle_deg += angle;
+  }
+  return field;
+}
+
+PhysicalState ArmSimulator::physical_at(double t_s) const {
+  PhysicalState st;
+  st.t_s = t_s;
+  st.resting = t_s < params_.rest_s;
+  const Pose pose = pose_at(t_s, true);
+
+  // Linear acceleration by a 4th-order central difference of the positions (h = 1 ms: truncation
+  // ~1e-6 m/s^2 at 4 Hz, rounding ~1e-9 m/s^2); written as differences from p(t) so a still arm gives
+  // exactly zero.
+  constexpr double h = 1e-3;
+  Vec3 u_m2, u_m1, u_p1, u_p2, f_m2, f_m1, f_p1, f_p2;
+  positions_at(t_s - 2.0 * h, u_m2, f_m2);
+  positions_at(t_s - h, u_m1, f_m1);
+  positions_at(t_s + h, u_p1, f_p1);
+  positions_at(t_s + 2.0 * h, u_p2, f_p2);
+  auto second_derivative = [&](const Vec3& p0, const Vec3& m2, const Vec3& m1, const Vec3& p1, const Vec3& p2) {
+    const Vec3 near = (p1 - p0) + (m1 - p0);
+    const Vec3 far = (p2 - p0) + (m2 - p0);
+    return Vec3((16.0 * near - far) / (12.0 * h * h));
+  };
+  const Vec3 acc_upper = second_derivative(pose.imu1_position_m, u_m2, u_m1, u_p1, u_p2);
+  const Vec3 acc_fore = second_derivative(pose.imu2_position_m, f_m2, f_m1, f_p1, f_p2);
+  const Vec3 gravity_up(0.0, 0.0, kGravity_m_s2);
+
+  st.upper.orientation = Quat(pose.imu1_to_enu).normalized();
+  st.fore.orientation = Quat(pose.imu2_to_enu).normalized();
+  st.upper.gyr_rad_s = pose.imu1_rate_rad_s;
+  st.fore.gyr_rad_s = pose.imu2_rate_rad_s;
+  st.upper.acc_m_s2 = pose.imu1_to_enu.transpose() * (acc_upper + gravity_up);
+  st.fore.acc_m_s2 = pose.imu2_to_enu.transpose() * (acc_fore + gravity_up);
+  st.upper.position_m = pose.imu1_position_m;
+  st.fore.position_m = pose.imu2_position_m;
+  st.upper.mag_uT = pose.imu1_to_enu.transpose() * field_at(Sensor::upper, t_s, st.upper.mag_disturbance_deg);
+  st.fore.mag_uT = pose.imu2_to_enu.transpose() * field_at(Sensor::fore, t_s, st.fore.mag_disturbance_deg);
+
+  const double side_sign = params_.side == ArmSide::right ? 1.0 : -1.0;
+  st.flexion_true_deg = pose.flexion_offset_rad * kDegPerRad;
+  st.pronation_true_deg = side_sign * pose.pronation_offset_rad * kDegPerRad;
+  st.flexion_joint_deg = (model_.flexion_zero_rad + pose.flexion_offset_rad) * kDegPerRad;
+  st.pronation_joint_deg = (model_.pronation_zero_rad + pose.pronation_offset_rad) * kDegPerRad;
+  return st;
+}
+
+bool ArmSimulator::next(SimSample& out) {
+  if (!valid_ || next_index_ >= sample_count_) return false;
+  const double t_s = static_cast<double>(next_index_) / params_.rate_hz;
+  const double dt_s = 1.0 / params_.rate_hz;
+  ++next_index_;
+  out.truth = physical_at(t_s);
+  out.imu.t_s = t_s;
+  out.imu.upper = noise_upper_.apply(out.truth.upper.gyr_rad_s, out.truth.upper.acc_m_s2, out.truth.upper.mag_uT,
+                                     params_.mag_enabled, dt_s);
+  out.imu.fore = noise_fore_.apply(out.truth.fore.gyr_rad_s, out.truth.fore.acc_m_s2, out.truth.fore.mag_uT,
+                                   params_.mag_enabled, dt_s);
+  return true;
+}
+
+}  // namespace elbowcal::sim

@@ -1,0 +1,79 @@
+#include "elbowcal/sim/random.hpp"
+
+#include <cmath>
+
+namespace elbowcal::sim {
+
+uint64_t mix_seed(uint64_t seed, uint64_t stream) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (stream + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+double Rng::uniform01() {
+  // 53 random mantissa bits: exactly representable, never 1.0.
+  return static_cast<double>(engine_() >> 11) * 0x1.0p-53;
+}
+
+double Rng::normal() {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  double u = 0.0;
+  double v = 0.0;
+  double s = 0.0;
+  do {
+    u = 2.0 * uniform01() - 1.0;
+    v = 2.0 * uniform01() - 1.0;
+    s = u * u + v * v;
+  } while (s >= 1.0 || s == 0.0);
+  const double factor = std::sqrt(-2.0 * std::log(s) / s);
+  spare_ = v * factor;
+  has_spare_ = true;
+  return u * factor;
+}
+
+Vec3 Rng::normal3(double sigma) {
+  const double x = normal();
+  const double y = normal();
+  const double z = normal();
+  return Vec3(x, y, z) * sigma;
+}
+
+Vec3 Rng::unit_vector() {
+  // Normalised Gaussian vector: isotropic. Rejects the (practically impossible) tiny vectors.
+  for (;;) {
+    const Vec3 v = normal3(1.0);
+    const double n = v.norm();
+    if (n > 1e-6) return v / n;
+  }
+}
+
+Quat Rng::rotation() {
+  const double u1 = uniform01();
+  const double u2 = uniform01();
+  const double u3 = uniform01();
+  const double r1 = std::sqrt(1.0 - u1);
+  const double r2 = std::sqrt(u1);
+  const double a2 = 2.0 * kPi * u2;
+  const double a3 = 2.0 * kPi * u3;
+  Quat q(r2 * std::cos(a3), r1 * std::sin(a2), r1 * std::cos(a2), r2 * std::sin(a3));
+  q.normalize();
+  return q;
+}
+
+Vec3 Rng::tilted(const Vec3& axis, double max_angle_rad) {
+  const Vec3 n = axis.normalized();
+  // Any unit vector perpendicular to n, then a random direction around n.
+  const Vec3 helper = std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+  const Vec3 p1 = n.cross(helper).normalized();
+  const Vec3 p2 = n.cross(p1);
+  const double around = 2.0 * kPi * uniform01();
+  const double tilt = max_angle_rad * std::sqrt(uniform01());
+  const Vec3 dir = std::cos(around) * p1 + std::sin(around) * p2;
+  return (std::cos(tilt) * n + std::sin(tilt) * dir).normalized();
+}
+
+}  // namespace elbowcal::sim

@@ -1,0 +1,52 @@
+#include "elbowcal/sim/trajectory.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "elbowcal/types.hpp"
+
+namespace elbowcal::sim {
+
+Scalar3 smooth_ramp(double t_s, double duration_s) {
+  Scalar3 out;
+  if (t_s <= 0.0) return out;
+  if (t_s >= duration_s) {
+    out.value = 1.0;
+    return out;
+  }
+  const double x = t_s / duration_s;
+  const double x2 = x * x;
+  const double x3 = x2 * x;
+  const double one_minus = 1.0 - x;
+  out.value = x3 * (10.0 - 15.0 * x + 6.0 * x2);
+  out.rate = 30.0 * x2 * one_minus * one_minus / duration_s;
+  out.accel = 60.0 * x * one_minus * (1.0 - 2.0 * x) / (duration_s * duration_s);
+  return out;
+}
+
+double smooth_window(double t_s, double start_s, double duration_s, double edge_s) {
+  if (duration_s <= 0.0) return 0.0;
+  const double edge = std::min(edge_s, 0.5 * duration_s);
+  const double rel = t_s - start_s;
+  if (rel <= 0.0 || rel >= duration_s) return 0.0;
+  if (edge <= 0.0) return 1.0;
+  const double rise = smooth_ramp(rel, edge).value;
+  const double fall = smooth_ramp(duration_s - rel, edge).value;
+  return std::min(rise, fall);
+}
+
+Scalar3 MultiSine::at(double t_s, double speed) const {
+  Scalar3 out;
+  for (std::size_t k = 0; k < terms && k < kMaxTerms; ++k) {
+    const double w = 2.0 * kPi * freq_hz[k] * speed;
+    const double arg = w * t_s + phase_rad[k];
+    const double s = std::sin(arg);
+    const double c = std::cos(arg);
+    out.value += amplitude[k] * s;
+    out.rate += amplitude[k] * w * c;
+    out.accel -= amplitude[k] * w * w * s;
+  }
+  return out;
+}
+
+}  // namespace elbowcal::sim
