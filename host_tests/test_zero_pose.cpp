@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -373,6 +375,39 @@ TEST(ZeroPose, QuaternionSignFlipsDoNotCancelTheAverage) {
     ASSERT_TRUE(det->has_zero());
     expect_zero_matches(det->zero_pose(), feed.pose);
     EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.3 * kRadPerDeg);
+  }
+}
+
+// The sign-aligned normalised sum against Markley's average (eigenvector of sum q q^T with the
+// largest eigenvalue), on skewed clusters as wide as the rotation check lets through.
+TEST(ZeroPose, AverageAgreesWithMarkleyEigenvectorAverage) {
+  for (uint64_t seed = 111; seed <= 120; ++seed) {
+    auto det = make_detector();
+    Feed feed(seed);
+    feed.rel_noise_rad = 0.2 * kRadPerDeg;
+    std::mt19937_64 gen(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const Vec3 skew_axis = feed.random_unit();
+    Eigen::Matrix4d scatter = Eigen::Matrix4d::Zero();
+    for (int i = 0; i < 100; ++i) {
+      // One-sided offsets up to 0.8 deg about a fixed axis: a skewed distribution.
+      const double one_sided = 0.8 * kRadPerDeg * std::pow(u(gen), 3.0);
+      const Quat offset(Eigen::AngleAxisd(one_sided, skew_axis));
+      const Quat q = feed.pose.q_upper_from_fore() * offset * feed.small_rotation(feed.rel_noise_rad);
+      const Eigen::Vector4d v(q.w(), q.x(), q.y(), q.z());
+      scatter += v * v.transpose();
+      const ZeroPoseStatus s =
+          det->update(Vec3::Zero(), feed.pose.up_upper() * kGravity_m_s2, Vec3::Zero(),
+                      feed.pose.up_fore() * kGravity_m_s2, q);
+      ASSERT_EQ(s.check, StillCheck::still) << i;
+    }
+    ASSERT_TRUE(det->has_zero());
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(scatter);
+    const Eigen::Vector4d m = eig.eigenvectors().col(3);
+    const Quat markley(m(0), m(1), m(2), m(3));
+    EXPECT_LT(rotation_angle(det->zero_pose().q_upper_from_fore, markley), 1e-3 * kRadPerDeg)
+        << "seed " << seed;
+    EXPECT_GT(det->zero_pose().rotation_spread_rad, 0.3 * kRadPerDeg);
   }
 }
 
