@@ -12,7 +12,7 @@
 //
 // Every rotation has such a decomposition (c is orthogonal to both a and b'); of its two branches the
 // one with the smaller |carrying| is returned, so R = R0 gives (0, 0, 0). Angles are in (-pi, pi].
-// Cost per call: two 3x3 mat-vec products, ~80 flops, 3 atan2, 3 hypot; no allocation, no throw.
+// Cost per call: two 3x3 mat-vec products, ~150 flops, 3 atan2, 2 hypot; no allocation, no throw.
 #pragma once
 
 #include "elbowcal/types.hpp"
