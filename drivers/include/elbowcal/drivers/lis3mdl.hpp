@@ -54,7 +54,7 @@ class Lis3mdl final : public RegisterDriver {
 
  private:
   bool reset_chip() override;
-  uint8_t multi(uint8_t reg) const;
+  uint8_t multi() const;
   ReadStatus read_sample(int64_t t_ns, MagReading& out);
 
   double odr_hz_;
@@ -62,6 +62,7 @@ class Lis3mdl final : public RegisterDriver {
   double scale_;
   std::array<RegisterSetting, 5> settings_{};
   int64_t last_data_ns_ = 0;
+  int rearms_without_data_ = 0;
 };
 
 }  // namespace elbowcal::drivers

@@ -118,7 +118,7 @@ class Lsm6dso final : public RegisterDriver {
   int64_t period_ns_;
   double acc_scale_;
   double gyr_scale_;
-  std::array<RegisterSetting, 6> settings_{};
+  std::array<RegisterSetting, 7> settings_{};
   int64_t last_edge_ns_ = 0;
   int rearms_without_edge_ = 0;
 };

@@ -120,9 +120,12 @@ class RegisterDriver {
 
   bool write(uint8_t reg, uint8_t value);
   bool read(uint8_t reg, uint8_t& value);
-  bool read_burst(uint8_t reg, std::span<uint8_t> out);
+  /// Burst read at reg; address_flags (chip auto-increment bits) are OR-ed into the sub-address
+  /// but not shown in messages.
+  bool read_burst(uint8_t reg, std::span<uint8_t> out, uint8_t address_flags = 0);
   bool apply_configuration();
-  bool check_who_am_i(uint8_t expected);
+  /// Read the identity register; a mismatch records "read 0x.., expected 0x..".
+  bool check_who_am_i(uint8_t reg, uint8_t expected);
   /// Poll reg until (value & bit) == 0, at most reset_poll_limit times.
   bool wait_bit_clear(uint8_t reg, uint8_t bit);
   void enter_fault();

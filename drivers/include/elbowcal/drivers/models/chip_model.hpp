@@ -118,8 +118,11 @@ class ChipModel : public hal::RegisterDevice {
   void set_odr(double odr_hz);
   /// Bring the model up to clock.now_ns().
   void advance();
-  /// Re-evaluate the data-ready level; a low->high transition at t_ns queues an edge.
-  void update_line(int64_t t_ns);
+  /// Re-evaluate the data-ready level; a low->high transition at t_ns (or, in pulsed mode, a new
+  /// sample) queues an edge.
+  void update_line(int64_t t_ns, bool new_sample);
+  /// Auto-increment: the register after `reg` (chips may wrap inside a block).
+  virtual uint8_t next_address(uint8_t reg) const { return static_cast<uint8_t>((reg + 1) & 0x7F); }
   /// Called by the chips' software reset (releases an until_reset stuck line).
   void on_software_reset();
   void full_reset();

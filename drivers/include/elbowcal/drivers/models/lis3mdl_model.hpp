@@ -48,6 +48,7 @@ class Lis3mdlModel final : public ChipModel {
   void generate_sample(int64_t t_ns) override;
   bool data_ready_level() const override;
   void on_time(int64_t now_ns) override;
+  uint8_t next_address(uint8_t reg) const override;
   void update_odr();
   void publish(int pair);
 

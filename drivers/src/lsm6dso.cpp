@@ -1,0 +1,198 @@
+#include "elbowcal/drivers/lsm6dso.hpp"
+
+#include <cmath>
+
+namespace elbowcal::drivers {
+namespace reg = lsm6dso;
+
+namespace {
+
+constexpr const char* lsm6dso_register_name(uint8_t r) { return reg::register_name(r); }
+
+const reg::OdrEntry* find_odr(double rate_hz) {
+  for (const reg::OdrEntry& e : reg::kOdrTable)
+    if (e.rate_hz == rate_hz) return &e;
+  return nullptr;
+}
+
+int16_t le16(const uint8_t* p) { return static_cast<int16_t>(static_cast<uint16_t>(p[0] | (p[1] << 8))); }
+
+bool at_limit(int16_t v) { return v == INT16_MAX || v == INT16_MIN; }
+
+}  // namespace
+
+const Lsm6dsoVariant* find_lsm6dso_variant(std::string_view name) {
+  for (const Lsm6dsoVariant& v : kLsm6dsoVariants)
+    if (name == v.name) return &v;
+  return nullptr;
+}
+
+const AccelRange* find_accel_range(const Lsm6dsoVariant& v, int range_g) {
+  for (const AccelRange& r : v.accel)
+    if (r.range_g == range_g) return &r;
+  return nullptr;
+}
+
+const GyroRange* find_gyro_range(const Lsm6dsoVariant& v, int range_dps) {
+  for (const GyroRange& r : v.gyro)
+    if (r.range_dps == range_dps) return &r;
+  return nullptr;
+}
+
+bool validate(const Lsm6dsoParams& p, hal::ErrorText& error) {
+  if (p.variant == nullptr) {
+    error.set("lsm6dso: no chip variant given");
+    return false;
+  }
+  if (find_odr(p.odr_hz) == nullptr) {
+    error.set("%s: output data rate %g Hz is not one of 12.5, 26, 52, 104, 208, 416, 833, 1666, 3332, 6664 Hz",
+              p.variant->name, p.odr_hz);
+    return false;
+  }
+  if (find_accel_range(*p.variant, p.accel_range_g) == nullptr) {
+    error.set("%s: accelerometer full scale +-%d g is not one of +-%d/%d/%d/%d g", p.variant->name, p.accel_range_g,
+              p.variant->accel[0].range_g, p.variant->accel[1].range_g, p.variant->accel[2].range_g,
+              p.variant->accel[3].range_g);
+    return false;
+  }
+  if (find_gyro_range(*p.variant, p.gyro_range_dps) == nullptr) {
+    error.set("%s: gyroscope full scale +-%d dps is not one of +-125/250/500/1000/2000 dps", p.variant->name,
+              p.gyro_range_dps);
+    return false;
+  }
+  const DriverRetryParams& r = p.retry;
+  if (r.max_init_attempts < 1 || r.max_consecutive_read_errors < 1 || r.reset_poll_limit < 1 ||
+      r.reset_poll_interval_ns < 0 || r.watchdog_periods < 1 || r.watchdog_max_rearms < 0 ||
+      r.config_check_interval_ns < 0 || r.fault_retry_interval_ns < 0) {
+    error.set("%s: retry parameters must be positive (attempts, polls, periods) or >= 0 (intervals)",
+              p.variant->name);
+    return false;
+  }
+  return true;
+}
+
+Lsm6dso::Lsm6dso(hal::RegisterDevice& device, const hal::MonotonicClock& clock, const Lsm6dsoParams& params)
+    : RegisterDriver(device, clock, params.retry, lsm6dso_register_name),
+      variant_(params.variant != nullptr ? params.variant : &kLsm6dsoVariants[0]),
+      odr_hz_(params.odr_hz),
+      period_ns_(0),
+      acc_scale_(0.0),
+      gyr_scale_(0.0) {
+  if (!validate(params, error_)) {
+    // Invalid parameters are a configuration error, not a chip fault: stay in fault, never retry.
+    retry_.fault_retry_interval_ns = 0;
+    enter_fault();
+    return;
+  }
+  const reg::OdrEntry& odr = *find_odr(params.odr_hz);
+  const AccelRange& acc = *find_accel_range(*variant_, params.accel_range_g);
+  const GyroRange& gyr = *find_gyro_range(*variant_, params.gyro_range_dps);
+  period_ns_ = static_cast<int64_t>(std::llround(1e9 / odr.rate_hz));
+  acc_scale_ = acc.mg_per_lsb * 1e-3 * kStandardGravity_m_s2;
+  gyr_scale_ = gyr.mdps_per_lsb * 1e-3 * kRadPerDeg;
+
+  const auto xl = static_cast<uint8_t>((odr.code << reg::kOdrShift) | (acc.fs_code << reg::kFsXlShift));
+  const auto g = static_cast<uint8_t>((odr.code << reg::kOdrShift) | (gyr.fs_code << reg::kFsGShift));
+  // Order: interface first (BDU before any data), then full-scale mode, rates, and INT1 last.
+  settings_ = {{
+      // BDU + IF_INC; active-high push-pull INT pins, 4-wire SPI, no BOOT/SW_RESET, b1 must be 0.
+      {reg::kCtrl3C, static_cast<uint8_t>(reg::kCtrl3Bdu | reg::kCtrl3IfInc),
+       static_cast<uint8_t>(reg::kCtrl3Boot | reg::kCtrl3HLactive | reg::kCtrl3PpOd | reg::kCtrl3Sim | 0x02 |
+                            reg::kCtrl3SwReset)},
+      // Gyro not asleep; INT2 signals stay off INT1.
+      {reg::kCtrl4C, 0x00, static_cast<uint8_t>(reg::kCtrl4SleepG | reg::kCtrl4Int2OnInt1)},
+      // XL_FS_MODE = 0, so FS code 01 means the variant's largest range (16 g; 32 g on LSM6DSO32).
+      {reg::kCtrl8Xl, 0x00, reg::kCtrl8XlFsMode},
+      // Accelerometer ODR + full scale; LPF2 off; reserved b0 = 0.
+      {reg::kCtrl1Xl, xl, static_cast<uint8_t>(~xl)},
+      // Gyroscope ODR + full scale (FS_G + FS_125); reserved b0 = 0.
+      {reg::kCtrl2G, g, static_cast<uint8_t>(~g)},
+      // Latched data-ready (the watchdog handles a stalled line).
+      {reg::kCounterBdrReg1, 0x00, reg::kDataReadyPulsed},
+      // Data-ready of both sensors on INT1 and nothing else.
+      {reg::kInt1Ctrl, static_cast<uint8_t>(reg::kInt1DrdyXl | reg::kInt1DrdyG),
+       static_cast<uint8_t>(~(reg::kInt1DrdyXl | reg::kInt1DrdyG))},
+  }};
+  table_ = settings_;
+}
+
+bool Lsm6dso::start() {
+  if (period_ns_ == 0) return false;  // invalid parameters; error_ says which
+  return run_init();
+}
+
+bool Lsm6dso::reset_chip() {
+  if (!check_who_am_i(reg::kWhoAmI, variant_->who_am_i)) return false;
+  // SW_RESET restores the control registers; keep IF_INC so the read-back polls stay simple.
+  if (!write(reg::kCtrl3C, static_cast<uint8_t>(reg::kCtrl3Default | reg::kCtrl3SwReset))) return false;
+  return wait_bit_clear(reg::kCtrl3C, reg::kCtrl3SwReset);
+}
+
+void Lsm6dso::on_configured() {
+  // A sample may have arrived while configuring: read it so that the latched line is low and the
+  // next sample gives an edge.
+  std::array<uint8_t, reg::kSampleBurstLength> raw{};
+  read_burst(reg::kSampleBurstStart, raw);
+  last_edge_ns_ = clock_.now_ns();
+  rearms_without_edge_ = 0;
+}
+
+void Lsm6dso::decode(std::span<const uint8_t, reg::kSampleBurstLength> raw, ImuReading& out) const {
+  const int16_t temp = le16(&raw[0]);
+  int16_t axes[6];
+  bool saturated = false;
+  for (int i = 0; i < 6; ++i) {
+    axes[i] = le16(&raw[2 + 2 * i]);
+    saturated = saturated || at_limit(axes[i]);
+  }
+  out.temp_c = static_cast<double>(temp) / reg::kTempLsbPerDegC + reg::kTempOffsetDegC;
+  out.gyr_rad_s = Vec3(axes[0], axes[1], axes[2]) * gyr_scale_;
+  out.acc_m_s2 = Vec3(axes[3], axes[4], axes[5]) * acc_scale_;
+  out.saturated = saturated;
+}
+
+ReadStatus Lsm6dso::on_data_ready(int64_t edge_t_ns, ImuReading& out) {
+  if (state_ != DriverState::read) return ReadStatus::not_ready;
+  std::array<uint8_t, reg::kSampleBurstLength> raw{};
+  if (!read_burst(reg::kSampleBurstStart, raw)) {
+    note_read_error();
+    return ReadStatus::error;
+  }
+  note_read_ok();
+  decode(raw, out);
+  out.t_ns = edge_t_ns;
+  out.sequence = counters_.samples++;
+  if (out.saturated) ++counters_.saturated_samples;
+  last_edge_ns_ = clock_.now_ns();
+  rearms_without_edge_ = 0;
+  return ReadStatus::sample;
+}
+
+void Lsm6dso::watchdog(int64_t now_ns) {
+  if (state_ != DriverState::read) return;
+  if (now_ns - last_edge_ns_ <= static_cast<int64_t>(retry_.watchdog_periods) * period_ns_) return;
+  if (rearms_without_edge_ >= retry_.watchdog_max_rearms) {
+    error_.set("%s addr 0x%02x reg 0x%02x (%s): no data-ready edge for %d periods after %d re-arms; "
+               "re-initialising",
+               device_.bus_name(), device_.address(), reg::kInt1Ctrl, reg::register_name(reg::kInt1Ctrl),
+               retry_.watchdog_periods * (rearms_without_edge_ + 1), rearms_without_edge_);
+    rearms_without_edge_ = 0;
+    last_edge_ns_ = now_ns;
+    begin_reinit();
+    return;
+  }
+  // A latched line that missed its edge stays high until the outputs are read: read them.
+  std::array<uint8_t, reg::kSampleBurstLength> raw{};
+  if (!read_burst(reg::kSampleBurstStart, raw)) note_read_error();
+  ++counters_.watchdog_rearms;
+  ++rearms_without_edge_;
+  last_edge_ns_ = now_ns;
+}
+
+void Lsm6dso::service() {
+  const int64_t now = clock_.now_ns();
+  watchdog(now);
+  service_common(now);
+}
+
+}  // namespace elbowcal::drivers
