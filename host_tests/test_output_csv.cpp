@@ -1,0 +1,287 @@
+// The output CSV / JSON-lines writer and the replay's accuracy helpers.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <string>
+
+#include "elbowcal/recording/output_csv.hpp"
+
+namespace {
+
+using namespace elbowcal;
+using namespace elbowcal::recording;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+OutputRecord tracking_record() {
+  OutputRecord r;
+  r.tracker.t_s = 40.01;
+  r.tracker.state = TrackerState::tracking;
+  r.tracker.angles_valid = true;
+  r.tracker.flexion_deg = 12.345678;
+  r.tracker.pronation_deg = -45.00004;
+  r.tracker.carrying_deg = -0.00001;    // rounds to zero: written without sign
+  r.tracker.axes_valid = true;
+  r.tracker.flexion_axis_upper = Vec3(0.6, -0.8, 0.0);
+  r.tracker.pronation_axis_fore = Vec3(0.0, 0.0, -1.0);
+  r.tracker.quality = 0.87654;
+  r.tracker.hold = HoldReason::none;
+  return r;
+}
+
+TEST(OutputCsv, HeaderNamesEveryColumnInOrder) {
+  EXPECT_EQ(OutputCsvWriter::header(),
+            "t,flexion_deg,pronation_deg,carrying_deg,axis1_x,axis1_y,axis1_z,axis2_x,axis2_y,axis2_z,"
+            "state,quality,hold,heading_offset_deg,heading_rating");
+}
+
+TEST(OutputCsv, FormatsATrackingRow) {
+  OutputCsvWriter w(nullptr, OutputFormat::csv);
+  OutputRecord r = tracking_record();
+  EXPECT_EQ(w.format(r),
+            "40.01,12.3457,-45.0000,0.0000,0.600000,-0.800000,0.000000,0.000000,0.000000,-1.000000,"
+            "tracking,0.8765,none,,\n");
+  r.heading_valid = true;
+  r.heading_offset_deg = -3.21;
+  r.heading_rating_valid = true;
+  r.heading_rating = 0.5;
+  EXPECT_EQ(w.format(r),
+            "40.01,12.3457,-45.0000,0.0000,0.600000,-0.800000,0.000000,0.000000,0.000000,-1.000000,"
+            "tracking,0.8765,none,-3.2100,0.5000\n");
+  r.heading_rating_label = "held";
+  const std::string labelled(w.format(r));
+  EXPECT_TRUE(labelled.ends_with(",tracking,0.8765,none,-3.2100,held\n")) << labelled;
+}
+
+TEST(OutputCsv, InvalidFieldsAreEmpty) {
+  OutputCsvWriter w(nullptr, OutputFormat::csv);
+  OutputRecord r;
+  r.tracker.t_s = 1.5;
+  r.tracker.state = TrackerState::calibrating;
+  r.tracker.angles_valid = false;
+  r.tracker.flexion_deg = 10.0;  // must not be printed
+  r.tracker.axes_valid = true;
+  r.tracker.flexion_axis_upper = Vec3(1, 0, 0);
+  r.tracker.pronation_axis_fore = Vec3(0, 1, 0);
+  r.tracker.hold = HoldReason::low_excitation;
+  EXPECT_EQ(w.format(r), "1.5,,,,1.000000,0.000000,0.000000,0.000000,1.000000,0.000000,calibrating,0.0000,"
+                         "low_excitation,,\n");
+  r.tracker.axes_valid = false;
+  r.t_valid = false;
+  r.hold_valid = false;
+  EXPECT_EQ(w.format(r), ",,,,,,,,,,calibrating,0.0000,,,\n");
+}
+
+TEST(OutputCsv, NeverPrintsNanOrInf) {
+  OutputCsvWriter csv(nullptr, OutputFormat::csv);
+  OutputCsvWriter json(nullptr, OutputFormat::json_lines);
+  OutputRecord r = tracking_record();
+  r.tracker.t_s = kNaN;
+  r.tracker.flexion_deg = kNaN;
+  r.tracker.pronation_deg = kInf;
+  r.tracker.carrying_deg = -kInf;
+  r.tracker.flexion_axis_upper = Vec3(kNaN, 0, 1);
+  r.tracker.quality = kNaN;
+  r.heading_valid = true;
+  r.heading_offset_deg = kInf;
+  r.heading_rating_valid = true;
+  r.heading_rating = kNaN;
+  EXPECT_EQ(csv.format(r), ",,,,,0.000000,1.000000,0.000000,0.000000,-1.000000,tracking,,none,,\n");
+  const std::string line(json.format(r));
+  EXPECT_EQ(line.find("nan"), std::string::npos) << line;
+  EXPECT_EQ(line.find("inf"), std::string::npos) << line;
+  EXPECT_EQ(line,
+            "{\"t\":null,\"flexion_deg\":null,\"pronation_deg\":null,\"carrying_deg\":null,"
+            "\"axis1_x\":null,\"axis1_y\":0.000000,\"axis1_z\":1.000000,\"axis2_x\":0.000000,"
+            "\"axis2_y\":0.000000,\"axis2_z\":-1.000000,\"state\":\"tracking\",\"quality\":null,"
+            "\"hold\":\"none\",\"heading_offset_deg\":null,\"heading_rating\":null}\n");
+}
+
+TEST(OutputCsv, JsonLinesUseNullForEmpty) {
+  OutputCsvWriter w(nullptr, OutputFormat::json_lines);
+  OutputRecord r;
+  r.tracker.t_s = 0.25;
+  EXPECT_EQ(w.format(r),
+            "{\"t\":0.25,\"flexion_deg\":null,\"pronation_deg\":null,\"carrying_deg\":null,"
+            "\"axis1_x\":null,\"axis1_y\":null,\"axis1_z\":null,\"axis2_x\":null,\"axis2_y\":null,"
+            "\"axis2_z\":null,\"state\":\"zeroing\",\"quality\":0.0000,\"hold\":\"none\","
+            "\"heading_offset_deg\":null,\"heading_rating\":null}\n");
+}
+
+TEST(OutputCsv, TimeIsWrittenSoItReadsBackExactly) {
+  OutputCsvWriter w(nullptr, OutputFormat::csv);
+  for (const unsigned seed : {1u, 2u, 3u}) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> t_dist(0.0, 1e6);
+    for (int i = 0; i < 2000; ++i) {
+      OutputRecord r;
+      r.tracker.t_s = i % 3 == 0 ? t_dist(rng) : std::round(t_dist(rng) * 100.0) / 100.0;
+      const std::string line(w.format(r));
+      const std::string t_text = line.substr(0, line.find(','));
+      double back = 0.0;
+      const auto res = std::from_chars(t_text.data(), t_text.data() + t_text.size(), back);
+      ASSERT_EQ(res.ec, std::errc()) << t_text;
+      ASSERT_EQ(back, r.tracker.t_s) << t_text;
+    }
+  }
+  OutputRecord r;
+  r.tracker.t_s = 40.01;
+  EXPECT_EQ(std::string(w.format(r)).substr(0, 6), "40.01,");
+}
+
+TEST(OutputCsv, FixedFormattingRoundsAndDropsNegativeZero) {
+  std::string s;
+  EXPECT_TRUE(append_fixed(s, -0.00004, 4));
+  EXPECT_EQ(s, "0.0000");
+  s.clear();
+  EXPECT_TRUE(append_fixed(s, -0.0, 4));
+  EXPECT_EQ(s, "0.0000");
+  s.clear();
+  EXPECT_TRUE(append_fixed(s, -0.00006, 4));
+  EXPECT_EQ(s, "-0.0001");
+  s.clear();
+  EXPECT_TRUE(append_fixed(s, 179.99996, 4));
+  EXPECT_EQ(s, "180.0000");
+  s.clear();
+  EXPECT_TRUE(append_fixed(s, 1e300, 6));  // too long for fixed: shortest form instead
+  EXPECT_EQ(s, "1e+300");
+  s.clear();
+  EXPECT_FALSE(append_fixed(s, kNaN, 4));
+  EXPECT_FALSE(append_shortest(s, -kInf));
+  EXPECT_TRUE(s.empty());
+}
+
+TEST(OutputCsv, IdenticalRecordsGiveIdenticalBytesInFiles) {
+  auto write_file = [](std::FILE* f, unsigned seed) {
+    OutputCsvWriter w(f, OutputFormat::csv);
+    EXPECT_TRUE(w.write_header());
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> d(0.0, 50.0);
+    for (int i = 0; i < 500; ++i) {
+      OutputRecord r;
+      r.tracker.t_s = 0.01 * i;
+      r.tracker.angles_valid = i % 4 != 0;
+      r.tracker.flexion_deg = d(rng);
+      r.tracker.pronation_deg = d(rng);
+      r.tracker.carrying_deg = d(rng);
+      r.tracker.axes_valid = i % 7 != 0;
+      r.tracker.flexion_axis_upper = Vec3(d(rng), d(rng), d(rng)).normalized();
+      r.tracker.pronation_axis_fore = Vec3(d(rng), d(rng), d(rng)).normalized();
+      r.tracker.quality = std::abs(d(rng)) / 200.0;
+      r.tracker.state = static_cast<TrackerState>(i % 3);
+      r.tracker.hold = static_cast<HoldReason>(i % 7);
+      EXPECT_TRUE(w.write(r));
+    }
+    EXPECT_TRUE(w.finish());
+    EXPECT_EQ(w.rows_written(), 500u);
+  };
+  for (const unsigned seed : {5u, 6u, 7u}) {
+    char* buf_a = nullptr;
+    std::size_t len_a = 0;
+    char* buf_b = nullptr;
+    std::size_t len_b = 0;
+    std::FILE* a = open_memstream(&buf_a, &len_a);
+    std::FILE* b = open_memstream(&buf_b, &len_b);
+    ASSERT_TRUE(a && b);
+    write_file(a, seed);
+    write_file(b, seed);
+    std::fclose(a);
+    std::fclose(b);
+    const std::string text_a(buf_a, len_a);
+    const std::string text_b(buf_b, len_b);
+    std::free(buf_a);
+    std::free(buf_b);
+    EXPECT_EQ(text_a, text_b);
+    std::size_t lines = 0;
+    for (const char c : text_a) lines += c == '\n';
+    EXPECT_EQ(lines, 501u);
+    EXPECT_EQ(text_a.find("nan"), std::string::npos);
+    // Every line has 15 fields.
+    std::size_t start = 0;
+    while (start < text_a.size()) {
+      const std::size_t end = text_a.find('\n', start);
+      const std::string line = text_a.substr(start, end - start);
+      EXPECT_EQ(std::count(line.begin(), line.end(), ','), 14) << line;
+      start = end + 1;
+    }
+  }
+}
+
+TEST(OutputCsv, WriteReportsFailure) {
+  std::FILE* f = std::fopen("/dev/full", "w");
+  if (!f) GTEST_SKIP() << "/dev/full not available";
+  std::setvbuf(f, nullptr, _IONBF, 0);
+  OutputCsvWriter w(f, OutputFormat::csv);
+  EXPECT_FALSE(w.write_header());
+  EXPECT_FALSE(w.finish());
+  std::fclose(f);
+}
+
+TEST(Accuracy, AxisErrorIsSignInvariantAndExact) {
+  for (const unsigned seed : {1u, 2u, 3u, 4u}) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> d(0.0, 1.0);
+    std::uniform_real_distribution<double> angle(0.0, 90.0);
+    for (int i = 0; i < 200; ++i) {
+      const Vec3 truth = Vec3(d(rng), d(rng), d(rng)).normalized();
+      const Vec3 perp = truth.cross(Vec3(d(rng), d(rng), d(rng))).normalized();
+      const double a_deg = angle(rng);
+      const Vec3 est = std::cos(a_deg * kRadPerDeg) * truth + std::sin(a_deg * kRadPerDeg) * perp;
+      EXPECT_NEAR(axis_error_deg(est, truth), a_deg, 1e-6);
+      EXPECT_NEAR(axis_error_deg(-est, truth), a_deg, 1e-6);
+      EXPECT_NEAR(axis_error_deg(3.0 * est, -0.5 * truth), a_deg, 1e-6);
+    }
+  }
+  EXPECT_EQ(axis_error_deg(Vec3(1, 0, 0), Vec3(1, 0, 0)), 0.0);
+  EXPECT_EQ(axis_error_deg(Vec3::Zero(), Vec3(1, 0, 0)), 90.0);
+  EXPECT_EQ(axis_error_deg(Vec3(kNaN, 0, 0), Vec3(1, 0, 0)), 90.0);
+}
+
+TEST(Accuracy, WrapDeg) {
+  EXPECT_EQ(wrap_deg(0.0), 0.0);
+  EXPECT_EQ(wrap_deg(190.0), -170.0);
+  EXPECT_EQ(wrap_deg(-190.0), 170.0);
+  EXPECT_EQ(wrap_deg(720.5), 0.5);
+  EXPECT_EQ(wrap_deg(180.0), -180.0);
+  EXPECT_EQ(wrap_deg(-180.0), -180.0);
+}
+
+TEST(Accuracy, ErrorStats) {
+  ErrorStats s;
+  EXPECT_EQ(s.rmse_deg(), 0.0);
+  s.add(3.0);
+  s.add(-4.0);
+  s.add(kNaN);  // ignored
+  EXPECT_EQ(s.count(), 2u);
+  EXPECT_DOUBLE_EQ(s.rmse_deg(), std::sqrt(12.5));
+  EXPECT_EQ(s.max_abs_deg(), 4.0);
+}
+
+TEST(Accuracy, AxisConvergenceFindsTheLastUnbrokenRun) {
+  AxisConvergence c(2.0);
+  EXPECT_FALSE(c.within_now());
+  c.add(0.0, false, 0.0, 0.0);  // no axes: outside
+  c.add(1.0, true, 1.0, 1.0);
+  c.add(2.0, true, 1.9, 2.0);
+  EXPECT_TRUE(c.within_now());
+  EXPECT_EQ(c.since_t_s(), 1.0);
+  c.add(3.0, true, 1.0, 2.1);   // one axis out: run broken
+  EXPECT_FALSE(c.within_now());
+  c.add(4.0, true, 0.5, 0.5);
+  c.add(5.0, true, 0.5, 0.5);
+  EXPECT_TRUE(c.within_now());
+  EXPECT_EQ(c.since_t_s(), 4.0);
+  c.add(6.0, true, kNaN, 0.5);  // NaN error counts as outside
+  EXPECT_FALSE(c.within_now());
+  EXPECT_EQ(c.rows(), 7u);
+}
+
+}  // namespace
