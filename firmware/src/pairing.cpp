@@ -96,7 +96,9 @@ PairResult Pairer::pair(int64_t tick_ns, PairedSample& out, int64_t& newest_edge
   }
   if (ru == ImuStream::Resample::held_late) ++stats_.held_late;
   if (rf == ImuStream::Resample::held_late) ++stats_.held_late;
-  out.t_s = static_cast<double>(tau_ns - epoch_ns_) * 1e-9;
+  // Tick number since the epoch (ticks come from an absolute schedule; round anyway).
+  const int64_t k = (tau_ns - epoch_ns_ + params_.tick_period_ns / 2) / params_.tick_period_ns;
+  out.t_s = static_cast<double>(k) * kTickStep_s;
   newest_edge_ns = newest_upper > newest_fore ? newest_upper : newest_fore;
   ++stats_.paired;
   return PairResult::paired;

@@ -24,7 +24,15 @@ struct TimedImuSample {
   ImuSample imu;      ///< SI units, sensor frame
 };
 
+/// The time step written as t between consecutive ticks [s]: 0.01 s rounded to a multiple of 2^-36
+/// (relative error 5e-10). Every t = k * kTickStep_s is then exact in double up to k = 2^23 (23 h),
+/// so every difference of consecutive t is exactly kTickStep_s, and a replay that estimates the rate
+/// as 1 / median(dt) gets exactly kTickRate_hz, the rate elbowd gives the tracker (bit-identical replay).
+inline constexpr double kTickStep_s = 687194767.0 / 68719476736.0;  // 687194767 * 2^-36
+inline constexpr double kTickRate_hz = 1.0 / kTickStep_s;
+
 struct PairingParams {
+  int64_t tick_period_ns = 10'000'000;  ///< tick period [ns]; t_s advances kTickStep_s per period
   int64_t delay_ns = 15'000'000;     ///< resample at tau = tick - delay [ns]; default 15 ms (> 9.6 ms period + latency)
   int64_t max_gap_ns = 40'000'000;   ///< longest gap between two samples still bridged by interpolation [ns]; default 40 ms
   int64_t max_hold_ns = 25'000'000;  ///< how far past its newest sample an IMU may be held (a late sample) [ns]; default 25 ms
@@ -79,13 +87,22 @@ class Pairer {
   void push_upper(const TimedImuSample& s) { upper_.push(s, stats_); }
   void push_fore(const TimedImuSample& s) { fore_.push(s, stats_); }
 
-  /// Resamples both streams at tick_ns - delay. On PairResult::paired, out.t_s is tau in seconds from
-  /// the time epoch (the first tick's tau), and newest_edge_ns the latest edge used by either IMU.
+  /// Resamples both streams at tick_ns - delay. On PairResult::paired, out.t_s = k * kTickStep_s
+  /// with k the number of tick periods since the first tick, and newest_edge_ns the latest edge used
+  /// by either IMU.
   PairResult pair(int64_t tick_ns, PairedSample& out, int64_t& newest_edge_ns);
 
   const PairingStats& stats() const { return stats_; }
   const PairingParams& params() const { return params_; }
-  /// tau of the first tick [ns]; t_s = (tau - epoch) * 1e-9.
+  /// Fixes t = 0 at tick_ns - delay (the first scheduled tick), so that t counts tick periods from
+  /// the schedule's start even when the first ticks produce no pair. No effect after the first pair().
+  void set_epoch_tick(int64_t tick_ns) {
+    if (!have_epoch_) {
+      epoch_ns_ = tick_ns - params_.delay_ns;
+      have_epoch_ = true;
+    }
+  }
+  /// tau of the first tick [ns].
   int64_t epoch_ns() const { return epoch_ns_; }
 
  private:
