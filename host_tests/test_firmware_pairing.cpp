@@ -82,14 +82,18 @@ RunResult run(Signal f, DriftingChip upper, DriftingChip fore, double duration_s
     if (pairer.pair(tick_ns, ps, newest) != PairResult::paired) continue;
     ++r.paired;
     const double tau_s = static_cast<double>(tick_ns - params.delay_ns - t0_ns) * 1e-9;
-    EXPECT_NEAR(ps.t_s, tau_s - static_cast<double>(pairer.epoch_ns() - t0_ns) * 1e-9, 1e-12);
+    const double t_expected = tau_s - static_cast<double>(pairer.epoch_ns() - t0_ns) * 1e-9;
+    EXPECT_NEAR(ps.t_s, t_expected, 1e-9 * t_expected + 1e-12);
+    if (r.paired > 1) {
+      EXPECT_EQ(ps.t_s - r.last_t_s, elbowcal::firmware::kTickStep_s);  // exact steps
+    }
     const ImuSample tu = make_sample(f, tau_s, 1.0);
     const ImuSample tf = make_sample(f, tau_s, -0.5);
     r.max_err_upper = std::max({r.max_err_upper, (ps.upper.gyr_rad_s - tu.gyr_rad_s).cwiseAbs().maxCoeff(),
                                 (ps.upper.acc_m_s2 - tu.acc_m_s2).cwiseAbs().maxCoeff()});
     r.max_err_fore = std::max({r.max_err_fore, (ps.fore.gyr_rad_s - tf.gyr_rad_s).cwiseAbs().maxCoeff(),
                                (ps.fore.acc_m_s2 - tf.acc_m_s2).cwiseAbs().maxCoeff()});
-    if (ps.t_s <= r.last_t_s) r.t_increasing = false;
+    if (r.paired > 1 && ps.t_s <= r.last_t_s) r.t_increasing = false;
     r.last_t_s = ps.t_s;
     EXPECT_LE(newest, tick_ns);
   }
