@@ -1,6 +1,8 @@
 // Tests of the generalised Euler decomposition (elbowcal/elbow_angles.hpp).
 #include "elbowcal/elbow_angles.hpp"
 
+#include "elbowcal/zero_pose.hpp"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -335,6 +337,137 @@ TEST(ElbowAngles, NonUnitAxesAreNormalisedAndFailedSetKeepsCoefficients) {
   EXPECT_EQ(e2.flexion_rad, e.flexion_rad);
   EXPECT_EQ(e2.pronation_rad, e.pronation_rad);
   EXPECT_EQ(e2.carrying_rad, e.carrying_rad);
+}
+
+TEST(ElbowAngles, QuaternionInputMatchesMatrixInput) {
+  for (uint64_t seed = 111; seed <= 114; ++seed) {
+    Rng rng(seed);
+    const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
+    ElbowAngleDecomposer dec;
+    ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
+    for (int i = 0; i < 200; ++i) {
+      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), rng.uniform(-0.5, 0.5),
+                                    rng.uniform(-kPi, kPi));
+      Quat q(r);
+      if (i % 2 == 1) q.coeffs() *= -2.5;  // scale and sign do not matter
+      ElbowAngles from_m, from_q;
+      ASSERT_TRUE(dec.decompose(r, from_m));
+      ASSERT_TRUE(dec.decompose(q, from_q));
+      EXPECT_LT(angle_diff(from_q.flexion_rad, from_m.flexion_rad), 1e-12);
+      EXPECT_LT(angle_diff(from_q.pronation_rad, from_m.pronation_rad), 1e-12);
+      EXPECT_LT(angle_diff(from_q.carrying_rad, from_m.carrying_rad), 1e-12);
+    }
+    ElbowAngles e{0.125, 0.0, 0.0};
+    EXPECT_FALSE(dec.decompose(Quat(0.0, 0.0, 0.0, 0.0), e));
+    EXPECT_FALSE(dec.decompose(Quat(std::numeric_limits<double>::quiet_NaN(), 0.0, 0.0, 0.0), e));
+    EXPECT_EQ(e.flexion_rad, 0.125);
+  }
+}
+
+TEST(ElbowAngles, PronationAxisIsSignedProximal) {
+  for (uint64_t seed = 121; seed <= 126; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 200; ++i) {
+      const Vec3 b = rng.unit_vector();
+      // The forearm's "up" at the zero pose: its elevation angle relative to b decides the sign.
+      const double elevation = rng.uniform(-kPi / 2, kPi / 2);  // of the proximal end above horizontal
+      const Vec3 perp = rng.unit_vector().cross(b).normalized();
+      const Vec3 up = b * std::sin(elevation) + perp * std::cos(elevation);
+      Vec3 out = Vec3::Constant(9.0);
+      const bool ok = sign_pronation_axis_proximal(b, 9.81 * up, out);
+      if (std::fabs(std::sin(elevation)) < 0.17) {
+        EXPECT_FALSE(ok);
+        EXPECT_EQ(out, Vec3::Constant(9.0));
+      } else {
+        ASSERT_TRUE(ok);
+        EXPECT_GT(out.dot(up), 0.0);
+        EXPECT_EQ(out, std::sin(elevation) > 0.0 ? b : Vec3(-b));
+      }
+    }
+  }
+  Vec3 out = Vec3::Constant(9.0);
+  EXPECT_FALSE(sign_pronation_axis_proximal(Vec3::Zero(), Vec3::UnitZ(), out));
+  EXPECT_FALSE(sign_pronation_axis_proximal(Vec3::UnitZ(), Vec3::Zero(), out));
+  EXPECT_FALSE(sign_pronation_axis_proximal(Vec3(std::nan(""), 0, 1), Vec3::UnitZ(), out));
+  EXPECT_EQ(out, Vec3::Constant(9.0));
+}
+
+// The documented conventions end to end, on an anatomical arm with random sensor mountings.
+// Earth/body frame: x anterior, y to the subject's left, z up. Zero pose: arm hanging, elbow
+// extended, palm forward (thumb lateral). Forearm segment = upper-arm segment * Rot(-y, flexion) *
+// carrying offset * Rot(z, twist), z being the forearm's proximal axis. Anatomical pronation
+// (thumb lateral -> anterior) is twist = +p on a right arm (thumb at -y) and twist = -p on a left
+// arm (thumb at +y). The zero comes from ZeroPoseDetector, b's sign from its forearm accel.
+TEST(ElbowAngles, AnatomicalSignConventionsEndToEnd) {
+  for (uint64_t seed = 131; seed <= 138; ++seed) {
+    for (bool right_arm : {true, false}) {
+      Rng rng(seed);
+      const Mat3 mount_upper = rng.rotation();  // sensor -> segment
+      const Mat3 mount_fore = rng.rotation();
+      const double heading = rng.uniform(-kPi, kPi);
+      const Vec3 tilt_axis = rng.unit_vector();
+      const Mat3 upper_seg = (Eigen::AngleAxisd(heading, Vec3::UnitZ()) *
+                              Eigen::AngleAxisd(rng.uniform(0.0, 10.0) * kRadPerDeg, tilt_axis))
+                                 .toRotationMatrix();
+      const Mat3 carrying_offset =
+          Eigen::AngleAxisd((right_arm ? 12.0 : -12.0) * kRadPerDeg, Vec3::UnitX()).toRotationMatrix();
+      auto r_upper_from_fore = [&](double flexion, double pronation) {
+        const double twist = right_arm ? pronation : -pronation;
+        const Mat3 fore_seg = upper_seg * Eigen::AngleAxisd(flexion, -Vec3::UnitY()).toRotationMatrix() *
+                              carrying_offset * Eigen::AngleAxisd(twist, Vec3::UnitZ()).toRotationMatrix();
+        const Mat3 r1 = upper_seg * mount_upper;
+        const Mat3 r2 = fore_seg * mount_fore;
+        return std::pair<Mat3, Mat3>(r1, r2);
+      };
+
+      // Sanity of the setup: positive pronation moves the thumb anteriorly.
+      {
+        const Vec3 thumb_seg = right_arm ? Vec3(-Vec3::UnitY()) : Vec3(Vec3::UnitY());
+        const auto [r1, r2] = r_upper_from_fore(0.0, 0.3);
+        const Mat3 fore_seg = r2 * mount_fore.transpose();
+        const Vec3 thumb_earth = fore_seg * thumb_seg;
+        const Vec3 anterior = upper_seg * Vec3::UnitX();
+        ASSERT_GT(thumb_earth.dot(anterior), 0.25);
+      }
+
+      // Zero pose from the detector (arm hanging, MTw-class noise).
+      ZeroPoseDetector det;
+      std::normal_distribution<double> n(0.0, 1.0);
+      auto noise = [&](double sd) { return Vec3(n(rng.gen) * sd, n(rng.gen) * sd, n(rng.gen) * sd); };
+      const auto [r1_zero, r2_zero] = r_upper_from_fore(0.0, 0.0);
+      for (int i = 0; i < 150; ++i) {
+        const Quat jitter(Eigen::AngleAxisd(0.05 * kRadPerDeg, rng.unit_vector()));
+        det.update(noise(0.0017), r1_zero.transpose() * Vec3::UnitZ() * kGravity_m_s2 + noise(0.03),
+                   noise(0.0017), r2_zero.transpose() * Vec3::UnitZ() * kGravity_m_s2 + noise(0.03),
+                   Quat(r1_zero.transpose() * r2_zero) * jitter);
+      }
+      ASSERT_TRUE(det.has_zero());
+
+      // Axes as an estimator would give them: right up to sign.
+      const Vec3 flexion_axis = mount_upper.transpose() * -Vec3::UnitY();  // flexion > 0 = hand forward
+      const Vec3 pronation_unsigned = (rng.uniform(0.0, 1.0) < 0.5 ? -1.0 : 1.0) *
+                                      (mount_fore.transpose() * Vec3::UnitZ());
+      Vec3 pronation_axis;
+      ASSERT_TRUE(sign_pronation_axis_proximal(pronation_unsigned, det.zero_pose().acc_dir_fore,
+                                               pronation_axis));
+      EXPECT_LT((pronation_axis - mount_fore.transpose() * Vec3::UnitZ()).norm(), 1e-12);
+
+      ElbowAngleDecomposer dec;
+      ASSERT_TRUE(dec.set_axes(det.zero_pose().r_upper_from_fore, flexion_axis, pronation_axis));
+      for (int i = 0; i < 200; ++i) {
+        const double flexion = rng.uniform(-10.0, 145.0) * kRadPerDeg;
+        const double pronation = rng.uniform(-85.0, 85.0) * kRadPerDeg;
+        const auto [r1, r2] = r_upper_from_fore(flexion, pronation);
+        ElbowAngles e;
+        ASSERT_TRUE(dec.decompose(Mat3(r1.transpose() * r2), e));
+        // The tracker's side rule: report +pronation_rad on a right arm, -pronation_rad on a left.
+        const double reported_pronation = right_arm ? e.pronation_rad : -e.pronation_rad;
+        EXPECT_NEAR(e.flexion_rad, flexion, 0.05 * kRadPerDeg);
+        EXPECT_NEAR(reported_pronation, pronation, 0.05 * kRadPerDeg);
+        EXPECT_NEAR(e.carrying_rad, 0.0, 0.05 * kRadPerDeg);
+      }
+    }
+  }
 }
 
 TEST(ElbowAngles, DecomposeDoesNotAllocate) {

@@ -47,6 +47,7 @@ ElbowAngleDecomposer::ElbowAngleDecomposer(const ElbowAngleParams& params) : par
       params_.min_axis_separation_rad >= kPi / 2) {
     params_.min_axis_separation_rad = ElbowAngleParams{}.min_axis_separation_rad;
   }
+  min_sin_axis_angle_ = std::sin(params_.min_axis_separation_rad);
 }
 
 bool ElbowAngleDecomposer::set_axes(const Mat3& r_zero_upper_from_fore,
@@ -76,7 +77,7 @@ bool ElbowAngleDecomposer::set_axes(const Mat3& r_zero_upper_from_fore,
   k.sin_axis_angle = cross.norm();
   k.cos_axis_angle = k.flexion_axis_upper.dot(k.pronation_axis_zero_upper);
   // Both parallel and antiparallel pairs leave the flexion/pronation split undetermined.
-  if (!(k.sin_axis_angle >= std::sin(params_.min_axis_separation_rad)) ||
+  if (!(k.sin_axis_angle >= min_sin_axis_angle_) ||
       !(k.sin_axis_angle > 0.0)) {
     return false;
   }
@@ -143,6 +144,12 @@ bool ElbowAngleDecomposer::decompose(const Mat3& r_upper_from_fore, ElbowAngles&
   return true;
 }
 
+bool ElbowAngleDecomposer::decompose(const Quat& q_upper_from_fore, ElbowAngles& out) const {
+  const double norm = q_upper_from_fore.norm();
+  if (!std::isfinite(norm) || !(norm > 0.0)) return false;
+  return decompose(Quat(q_upper_from_fore.coeffs() / norm).toRotationMatrix(), out);
+}
+
 bool ElbowAngleDecomposer::compose(const ElbowAngles& angles, Mat3& out) const {
   if (!ready_ || !std::isfinite(angles.flexion_rad) || !std::isfinite(angles.pronation_rad) ||
       !std::isfinite(angles.carrying_rad)) {
@@ -172,6 +179,20 @@ bool compose_elbow(const ElbowAngles& angles, const Mat3& r_zero_upper_from_fore
     return false;
   }
   return decomposer.compose(angles, out);
+}
+
+bool sign_pronation_axis_proximal(const Vec3& pronation_axis_fore, const Vec3& acc_dir_fore_zero,
+                                  Vec3& out, double min_abs_cos) {
+  if (!pronation_axis_fore.allFinite() || !acc_dir_fore_zero.allFinite() ||
+      !std::isfinite(min_abs_cos)) {
+    return false;
+  }
+  const double norms = pronation_axis_fore.norm() * acc_dir_fore_zero.norm();
+  if (!(norms > 0.0) || !std::isfinite(norms)) return false;
+  const double cos_up = pronation_axis_fore.dot(acc_dir_fore_zero) / norms;
+  if (!(std::fabs(cos_up) >= min_abs_cos)) return false;
+  out = cos_up > 0.0 ? pronation_axis_fore : Vec3(-pronation_axis_fore);
+  return true;
 }
 
 }  // namespace elbowcal

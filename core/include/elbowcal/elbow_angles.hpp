@@ -64,6 +64,8 @@ class ElbowAngleDecomposer {
   /// Decomposes R(1<-2)(t) (a rotation matrix). Returns false and leaves `out` untouched when not
   /// ready() or when R is non-finite. Never writes NaN.
   bool decompose(const Mat3& r_upper_from_fore, ElbowAngles& out) const;
+  /// Same, with R(1<-2)(t) = q1^-1 q2 as a quaternion (normalised here; either sign).
+  bool decompose(const Quat& q_upper_from_fore, ElbowAngles& out) const;
 
   /// Inverse of decompose(): R(1<-2) = Rot(a, flex) Rot(c, carry) R0 Rot(b, pro). False when not
   /// ready() or an angle is non-finite (`out` untouched).
@@ -74,6 +76,7 @@ class ElbowAngleDecomposer {
 
  private:
   ElbowAngleParams params_;
+  double min_sin_axis_angle_ = 0.0;  // sin(min_axis_separation_rad)
   ElbowAngleCoefficients coeffs_;
   Mat3 r_zero_upper_from_fore_ = Mat3::Identity();
   bool ready_ = false;
@@ -89,6 +92,15 @@ bool decompose_elbow(const Mat3& r_upper_from_fore, const Mat3& r_zero_upper_fro
 bool compose_elbow(const ElbowAngles& angles, const Mat3& r_zero_upper_from_fore,
                    const Vec3& flexion_axis_upper, const Vec3& pronation_axis_fore, Mat3& out,
                    const ElbowAngleParams& params = {});
+
+/// Signs the pronation axis to point proximally (wrist -> elbow), the convention of docs/angles.md:
+/// out = +-b with out . acc_dir_fore_zero > 0. acc_dir_fore_zero is IMU2's mean accelerometer
+/// direction at the zero pose (ZeroPose::acc_dir_fore), which points up; with the forearm below
+/// horizontal the elbow is above the wrist. Returns false (out untouched) when an input is non-finite
+/// or zero, or when |cos angle(b, up)| < min_abs_cos (forearm too close to horizontal to tell;
+/// default 0.17, about 10 deg below horizontal).
+bool sign_pronation_axis_proximal(const Vec3& pronation_axis_fore, const Vec3& acc_dir_fore_zero,
+                                  Vec3& out, double min_abs_cos = 0.17);
 
 /// Rotation matrix of a right-handed rotation by angle_rad about unit_axis (Rodrigues).
 Mat3 rotation_about(const Vec3& unit_axis, double angle_rad);
