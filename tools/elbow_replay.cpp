@@ -46,22 +46,45 @@ constexpr const char* kUsage =
     "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
     "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
 
-enum class HeadingMode : uint8_t { six_d, nine_d, automatic };
-const char* to_string(HeadingMode m) {
+/// The --heading option (issue 6): where the relative heading of the two IMUs comes from.
+enum class HeadingOption : uint8_t { six_d, nine_d, automatic };
+const char* heading_name(HeadingOption m) {
   switch (m) {
-    case HeadingMode::six_d: return "6d";
-    case HeadingMode::nine_d: return "9d";
-    case HeadingMode::automatic: return "auto";
+    case HeadingOption::six_d: return "6d";
+    case HeadingOption::nine_d: return "9d";
+    case HeadingOption::automatic: return "auto";
   }
   return "?";
 }
+
+// TrackerParams::heading (an enum with imu_6d, mag_9d, automatic) is set when the tracker has it;
+// until then the option is validated and reported but has no effect.
+template <class P>
+concept HasHeadingParam = requires(P& p) {
+  p.heading = decltype(p.heading)::imu_6d;
+  p.heading = decltype(p.heading)::mag_9d;
+  p.heading = decltype(p.heading)::automatic;
+};
+template <class P>
+void set_heading(P& params, HeadingOption option) {
+  if constexpr (HasHeadingParam<P>) {
+    using Mode = decltype(params.heading);
+    params.heading = option == HeadingOption::six_d   ? Mode::imu_6d
+                     : option == HeadingOption::nine_d ? Mode::mag_9d
+                                                       : Mode::automatic;
+  } else {
+    (void)params;
+    (void)option;
+  }
+}
+constexpr bool kHeadingParamWired = HasHeadingParam<elbowcal::TrackerParams>;
 
 struct Options {
   std::string input;
   std::string output;  ///< empty: stdout
   ArmSide side = ArmSide::right;
   bool heading_given = false;
-  HeadingMode heading = HeadingMode::automatic;
+  HeadingOption heading = HeadingOption::automatic;
   bool json = false;
   bool quiet = false;
   std::string summary_json;  ///< empty: none
@@ -103,11 +126,11 @@ int parse_args(int argc, char** argv, Options& opt) {
     } else if (arg == "--heading") {
       if (!value("--heading", v)) return usage_error("--heading needs 6d, 9d or auto");
       if (v == "6d") {
-        opt.heading = HeadingMode::six_d;
+        opt.heading = HeadingOption::six_d;
       } else if (v == "9d") {
-        opt.heading = HeadingMode::nine_d;
+        opt.heading = HeadingOption::nine_d;
       } else if (v == "auto") {
-        opt.heading = HeadingMode::automatic;
+        opt.heading = HeadingOption::automatic;
       } else {
         return usage_error("--heading must be 6d, 9d or auto, not \"" + v + "\"");
       }
@@ -180,7 +203,7 @@ void copy_heading(const O& out, OutputRecord& record) {
     record.heading_rating_label = to_string(out.heading_rating);
   }
 }
-constexpr bool kTrackerHasHeading = HasHeadingOffset<TrackerOutput>;
+constexpr bool kTrackerOutputsHeading = HasHeadingOffset<TrackerOutput>;
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -290,7 +313,7 @@ class Replay {
   std::unique_ptr<OutputCsvWriter> writer_;
   std::FILE* out_file_ = nullptr;
   std::FILE* summary_file_ = nullptr;
-  HeadingMode heading_ = HeadingMode::six_d;
+  HeadingOption heading_ = HeadingOption::six_d;
   double sample_rate_hz_ = kDefaultSampleRate_hz;
   std::size_t rate_differences_ = 0;
   TrackerOutput last_out_;
@@ -411,12 +434,12 @@ int Replay::run() {
   const bool has_mag = layout.has_mag_upper && layout.has_mag_fore;
   if (opt_.heading_given) {
     heading_ = opt_.heading;
-    if (heading_ == HeadingMode::nine_d && !has_mag) {
+    if (heading_ == HeadingOption::nine_d && !has_mag) {
       return input_error(reader_->display_name() + ":" + std::to_string(layout.header_line) +
                          ": --heading 9d needs magnetometer columns mag1_x..z and mag2_x..z");
     }
   } else {
-    heading_ = has_mag ? HeadingMode::automatic : HeadingMode::six_d;
+    heading_ = has_mag ? HeadingOption::automatic : HeadingOption::six_d;
   }
   have_truth_axes_ = layout.has_flexion_axis_true || layout.has_pronation_axis_true;
   have_truth_angles_ = layout.has_flexion_true || layout.has_pronation_true;
@@ -452,6 +475,7 @@ int Replay::run() {
   TrackerParams params;
   params.sample_rate_hz = sample_rate_hz_;
   params.side = opt_.side;
+  set_heading(params, heading_);
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
@@ -511,8 +535,9 @@ void Replay::print_summary() const {
   if (reader_->skipped_rows()) skipped += " (first at line " + std::to_string(reader_->first_skipped_line()) + ")";
   if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
   line(skipped);
-  line(std::string("  heading:          ") + to_string(heading_) +
-       (kTrackerHasHeading ? "" : " (accepted; this tracker has no heading mode yet)"));
+  line(std::string("  heading:          ") + heading_name(heading_) +
+       (kHeadingParamWired ? "" : " (accepted; this tracker has no heading mode yet)") +
+       (kTrackerOutputsHeading ? "" : " (no heading offset output yet)"));
   line(std::string("  side:             ") + (opt_.side == ArmSide::left ? "left" : "right"));
   line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
@@ -592,8 +617,9 @@ std::string Replay::summary_json() const {
   j.key("first_skipped_line");
   j.text += reader_->skipped_rows() ? std::to_string(reader_->first_skipped_line()) : "null";
   j.integer("tracker_skipped_samples", s.skipped_samples);
-  j.string("heading", to_string(heading_));
-  j.boolean("heading_wired", kTrackerHasHeading);
+  j.string("heading", heading_name(heading_));
+  j.boolean("heading_mode_wired", kHeadingParamWired);
+  j.boolean("heading_offset_output", kTrackerOutputsHeading);
   j.string("side", opt_.side == ArmSide::left ? "left" : "right");
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
