@@ -3,13 +3,23 @@
 #include <cmath>
 #include <sstream>
 
+#include "elbowcal/sim/portable_math.hpp"
+
 namespace elbowcal::sim {
 
 namespace {
 
-// Rodrigues: rotation by angle_rad about the unit axis.
-Mat3 rotation(const Vec3& axis, double angle_rad) {
-  return Eigen::AngleAxisd(angle_rad, axis).toRotationMatrix();
+// Rodrigues: rotation by angle_rad about the unit axis, R = c I + s [n]x + (1 - c) n n^T (portable trig).
+Mat3 rotation(const Vec3& n, double angle_rad) {
+  double s = 0.0;
+  double c = 0.0;
+  portable_sincos(angle_rad, s, c);
+  const double t = 1.0 - c;
+  Mat3 r;
+  r << c + t * n.x() * n.x(), t * n.x() * n.y() - s * n.z(), t * n.x() * n.z() + s * n.y(),
+      t * n.x() * n.y() + s * n.z(), c + t * n.y() * n.y(), t * n.y() * n.z() - s * n.x(),
+      t * n.x() * n.z() - s * n.y(), t * n.y() * n.z() + s * n.x(), c + t * n.z() * n.z();
+  return r;
 }
 
 // Builds a chain of rotations from its right end: `tail` is the product of every factor to the right
@@ -59,7 +69,7 @@ Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
   const Vec3 p1 = bone_axis.cross(helper).normalized();
   const Vec3 p2 = bone_axis.cross(p1);
   const double around = rng.uniform(0.0, 2.0 * kPi);
-  return radius_m * (std::cos(around) * p1 + std::sin(around) * p2);
+  return radius_m * (portable_cos(around) * p1 + portable_sin(around) * p2);
 }
 
 }  // namespace
@@ -167,8 +177,8 @@ ArmSimulator::ArmSimulator(const SimParams& params)
   // Zero pose: upper arm near vertical, elbow slightly flexed, forearm below horizontal.
   const double tilt = m.zero_upper_arm_tilt_max_deg * kRadPerDeg * std::sqrt(rng.uniform01());
   const double tilt_dir = rng.uniform(0.0, 2.0 * kPi);
-  model_.shoulder_zero_rad[0] = tilt * std::cos(tilt_dir);
-  model_.shoulder_zero_rad[1] = tilt * std::sin(tilt_dir);
+  model_.shoulder_zero_rad[0] = tilt * portable_cos(tilt_dir);
+  model_.shoulder_zero_rad[1] = tilt * portable_sin(tilt_dir);
   model_.shoulder_zero_rad[2] = rng.uniform(-1.0, 1.0) * m.zero_humeral_rotation_max_deg * kRadPerDeg;
   model_.flexion_zero_rad = rng.uniform(m.zero_flexion_min_deg, m.zero_flexion_max_deg) * kRadPerDeg;
   model_.pronation_zero_rad = rng.uniform(-1.0, 1.0) * m.zero_pronation_max_deg * kRadPerDeg;
@@ -207,7 +217,7 @@ Vec3 ArmSimulator::pronation_axis_imu2() const {
   return model_.mounting_fore.conjugate() * model_.pronation_axis_segment;
 }
 
-ArmSimulator::Pose ArmSimulator::pose_at(double t_s, bool with_rates) const {
+ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   const MotionParams& m = params_.motion;
   const double speed = m.speed;
   const double tau = t_s - params_.rest_s;  // time since motion onset
@@ -273,7 +283,6 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s, bool with_rates) const {
   pose.imu2_to_enu = c2.tail;
   pose.imu2_rate_rad_s = c2.body_rate;
   pose.upper_arm_to_enu = pose.imu1_to_enu * imu1_to_upper.transpose();
-  (void)with_rates;
 
   // Positions: the trunk sways, the shoulder sits on a circle around the trunk's vertical axis.
   Vec3 trunk = model_.trunk_centre_m;
@@ -288,7 +297,7 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s, bool with_rates) const {
 }
 
 void ArmSimulator::positions_at(double t_s, Vec3& p_upper, Vec3& p_fore) const {
-  const Pose pose = pose_at(t_s, false);
+  const Pose pose = pose_at(t_s);
   p_upper = pose.imu1_position_m;
   p_fore = pose.imu2_position_m;
 }
@@ -312,7 +321,7 @@ PhysicalState ArmSimulator::physical_at(double t_s) const {
   PhysicalState st;
   st.t_s = t_s;
   st.resting = t_s < params_.rest_s;
-  const Pose pose = pose_at(t_s, true);
+  const Pose pose = pose_at(t_s);
 
   // Linear acceleration by a 4th-order central difference of the positions (h = 1 ms: truncation
   // ~1e-6 m/s^2 at 4 Hz, rounding ~1e-9 m/s^2); written as differences from p(t) so a still arm gives

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "elbowcal/sim/portable_math.hpp"
+
 namespace elbowcal::sim {
 
 uint64_t mix_seed(uint64_t seed, uint64_t stream) {
@@ -29,7 +31,7 @@ double Rng::normal() {
     v = 2.0 * uniform01() - 1.0;
     s = u * u + v * v;
   } while (s >= 1.0 || s == 0.0);
-  const double factor = std::sqrt(-2.0 * std::log(s) / s);
+  const double factor = std::sqrt(-2.0 * portable_log(s) / s);
   spare_ = v * factor;
   has_spare_ = true;
   return u * factor;
@@ -59,7 +61,10 @@ Quat Rng::rotation() {
   const double r2 = std::sqrt(u1);
   const double a2 = 2.0 * kPi * u2;
   const double a3 = 2.0 * kPi * u3;
-  Quat q(r2 * std::cos(a3), r1 * std::sin(a2), r1 * std::cos(a2), r2 * std::sin(a3));
+  double s2 = 0.0, c2 = 0.0, s3 = 0.0, c3 = 0.0;
+  portable_sincos(a2, s2, c2);
+  portable_sincos(a3, s3, c3);
+  Quat q(r2 * c3, r1 * s2, r1 * c2, r2 * s3);
   q.normalize();
   return q;
 }
@@ -72,8 +77,8 @@ Vec3 Rng::tilted(const Vec3& axis, double max_angle_rad) {
   const Vec3 p2 = n.cross(p1);
   const double around = 2.0 * kPi * uniform01();
   const double tilt = max_angle_rad * std::sqrt(uniform01());
-  const Vec3 dir = std::cos(around) * p1 + std::sin(around) * p2;
-  return (std::cos(tilt) * n + std::sin(tilt) * dir).normalized();
+  const Vec3 dir = portable_cos(around) * p1 + portable_sin(around) * p2;
+  return (portable_cos(tilt) * n + portable_sin(tilt) * dir).normalized();
 }
 
 }  // namespace elbowcal::sim

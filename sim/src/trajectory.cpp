@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "elbowcal/sim/portable_math.hpp"
 #include "elbowcal/types.hpp"
 
 namespace elbowcal::sim {
@@ -38,10 +39,13 @@ double smooth_window(double t_s, double start_s, double duration_s, double edge_
 Scalar3 MultiSine::at(double t_s, double speed) const {
   Scalar3 out;
   for (std::size_t k = 0; k < terms && k < kMaxTerms; ++k) {
+    // Phase reduced to whole cycles first: small arguments keep sin/cos accurate over long recordings.
+    const double cycles = freq_hz[k] * speed * t_s;
+    const double arg = 2.0 * kPi * (cycles - std::floor(cycles)) + phase_rad[k];
     const double w = 2.0 * kPi * freq_hz[k] * speed;
-    const double arg = w * t_s + phase_rad[k];
-    const double s = std::sin(arg);
-    const double c = std::cos(arg);
+    double s = 0.0;
+    double c = 0.0;
+    portable_sincos(arg, s, c);
     out.value += amplitude[k] * s;
     out.rate += amplitude[k] * w * c;
     out.accel -= amplitude[k] * w * w * s;

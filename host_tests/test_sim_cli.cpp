@@ -1,0 +1,150 @@
+// Tests of the elbow-sim command line: byte-identical output per seed, refuses to overwrite, --no-mag,
+// option validation with clear errors, stdout output. Runs the built binary; skips when it is absent.
+#include <sys/wait.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kBinary = std::string(ELBOWCAL_BINARY_DIR) + "/tools/elbow-sim";
+
+class SimCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists(kBinary)) GTEST_SKIP() << kBinary << " is not built";
+    char tmpl[] = "/tmp/elbowcal_simcli_XXXXXX";
+    ASSERT_NE(mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+  }
+  void TearDown() override {
+    if (!dir_.empty()) fs::remove_all(dir_);
+  }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  static std::string slurp(const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+  // Runs elbow-sim with `args`; stdout and stderr go to files. Returns the exit code.
+  int run(const std::string& args) {
+    const std::string cmd = kBinary + " " + args + " >" + path("stdout") + " 2>" + path("stderr");
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::string err() const { return slurp(path("stderr")); }
+  std::string header_of(const std::string& file) const {
+    std::istringstream in(slurp(file));
+    std::string line;
+    while (std::getline(in, line)) {
+      if (!line.empty() && line[0] != '#') return line;
+    }
+    return "";
+  }
+  fs::path dir_;
+};
+
+TEST_F(SimCliTest, SameSeedSameBytesOtherSeedDiffers) {
+  ASSERT_EQ(run("-o " + path("a.csv") + " --duration 6 --seed 5"), 0) << err();
+  EXPECT_NE(err().find("seed 5"), std::string::npos) << err();
+  EXPECT_NE(err().find("flexion axis"), std::string::npos) << err();
+  ASSERT_EQ(run("-o " + path("b.csv") + " --duration 6 --seed 5"), 0) << err();
+  ASSERT_EQ(run("-o " + path("c.csv") + " --duration 6 --seed 6"), 0) << err();
+  const std::string a = slurp(path("a.csv"));
+  EXPECT_GT(a.size(), 100000u);
+  EXPECT_EQ(a, slurp(path("b.csv")));
+  EXPECT_NE(a, slurp(path("c.csv")));
+}
+
+TEST_F(SimCliTest, RefusesToOverwrite) {
+  { std::ofstream(path("keep.csv")) << "keep me\n"; }
+  EXPECT_NE(run("-o " + path("keep.csv") + " --duration 1"), 0);
+  EXPECT_NE(err().find(path("keep.csv")), std::string::npos) << err();
+  EXPECT_EQ(slurp(path("keep.csv")), "keep me\n");
+}
+
+TEST_F(SimCliTest, ColumnsWithAndWithoutMagnetometer) {
+  ASSERT_EQ(run("-o " + path("m.csv") + " --duration 1"), 0) << err();
+  ASSERT_EQ(run("-o " + path("n.csv") + " --duration 1 --no-mag --side left"), 0) << err();
+  const std::string with = header_of(path("m.csv"));
+  const std::string without = header_of(path("n.csv"));
+  for (const char* col : {"t,", "gyr1_x", "acc1_z", "gyr2_y", "acc2_x", "flexion_true_deg", "pronation_true_deg",
+                          "flexion_axis_true_x", "pronation_axis_true_z"}) {
+    EXPECT_NE(with.find(col), std::string::npos) << col;
+    EXPECT_NE(without.find(col), std::string::npos) << col;
+  }
+  EXPECT_NE(with.find("mag1_x"), std::string::npos);
+  EXPECT_NE(with.find("mag2_z"), std::string::npos);
+  EXPECT_EQ(without.find("mag"), std::string::npos);
+  EXPECT_NE(slurp(path("n.csv")).find("side=left"), std::string::npos);
+}
+
+TEST_F(SimCliTest, WritesToStdout) {
+  ASSERT_EQ(run("-o - --duration 0.5 --rate 50"), 0) << err();
+  const std::string out = slurp(path("stdout"));
+  std::istringstream in(out);
+  std::string line;
+  int rows = 0;
+  bool header = false;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (!header) {
+      header = true;
+      continue;
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 25);
+  EXPECT_EQ(err().find("t,gyr1"), std::string::npos) << "the summary goes to stderr only";
+}
+
+TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
+  struct Case {
+    std::string args;
+    std::string expected;
+  };
+  const Case cases[] = {
+      {"--duration 5", "missing -o"},
+      {"-o " + path("x.csv") + " --duration -1", "--duration"},
+      {"-o " + path("x.csv") + " --duration abc", "'abc'"},
+      {"-o " + path("x.csv") + " --rate 0", "--rate"},
+      {"-o " + path("x.csv") + " --seed -3", "--seed"},
+      {"-o " + path("x.csv") + " --side middle", "'middle'"},
+      {"-o " + path("x.csv") + " --speed 0", "--speed"},
+      {"-o " + path("x.csv") + " --gyro-noise-dps nan", "--gyro-noise-dps"},
+      {"-o " + path("x.csv") + " --mag-disturbance elbow:1:2:3", "'upper' or 'fore'"},
+      {"-o " + path("x.csv") + " --mag-disturbance fore:1:2", "START:DURATION"},
+      {"-o " + path("x.csv") + " --mag-disturbance fore:1:0:40", "DURATION"},
+      {"-o " + path("x.csv") + " --mag-disturbance fore:1:2:400", "ANGLE_DEG"},
+      {"-o " + path("x.csv") + " --mag-disturbance fore:1:2:40:sideways", "'sideways'"},
+      {"-o " + path("x.csv") + " --frobnicate", "unknown option '--frobnicate'"},
+      {"-o " + path("x.csv") + " --no-mag=1", "--no-mag"},
+      {"-o " + path("x.csv") + " --duration", "missing value"},
+  };
+  for (const Case& c : cases) {
+    EXPECT_EQ(run(c.args), 2) << c.args;
+    EXPECT_NE(err().find(c.expected), std::string::npos) << c.args << " -> " << err();
+    EXPECT_FALSE(fs::exists(path("x.csv"))) << c.args;
+  }
+  EXPECT_EQ(run("--help"), 0);
+  EXPECT_NE(slurp(path("stdout")).find("--mag-disturbance"), std::string::npos);
+}
+
+TEST_F(SimCliTest, MagDisturbanceIsRecordedInTheHeader) {
+  ASSERT_EQ(run("-o " + path("d.csv") + " --duration 12 --mag-disturbance fore:2:8:40 "
+                "--mag-disturbance=upper:1:3:-20:east"), 0) << err();
+  const std::string text = slurp(path("d.csv"));
+  EXPECT_NE(text.find("# mag_disturbance=fore:2:8:40:up"), std::string::npos);
+  EXPECT_NE(text.find("# mag_disturbance=upper:1:3:-20:east"), std::string::npos);
+  EXPECT_NE(err().find("mag disturbance at fore"), std::string::npos) << err();
+}
+
+}  // namespace
