@@ -87,9 +87,12 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
   }
   board.kind = "simulated";
   // Simulated CLOCK_MONOTONIC starts at 1 s, like a freshly booted board.
-  auto clock = std::make_unique<hal::ScaledClock>(options.speed, 1'000'000'000);
-  const hal::MonotonicClock& clk = *clock;
-  board.clock = std::move(clock);
+  if (options.manual_clock) {
+    board.clock = std::make_unique<hal::ManualClock>(1'000'000'000);
+  } else {
+    board.clock = std::make_unique<hal::ScaledClock>(options.speed, 1'000'000'000);
+  }
+  const hal::MonotonicClock& clk = *board.clock;
 
   sim::SimParams params;
   params.seed = options.seed;
@@ -127,6 +130,7 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
     hw[i]->label = labels[i];
     hw[i]->imu = std::make_unique<drivers::Lsm6dso>(*simulation->imu_model[i], clk);
     hw[i]->data_ready = &simulation->imu_model[i]->data_ready_line();
+    board.sim_imu_model[i] = simulation->imu_model[i].get();
     if (imu_cfg[i]->mag_enabled) {
       drivers::models::Lis3mdlModelParams mag_params;
       mag_params.bus = {mag_bus_names[i], imu_cfg[i]->mag_address, kind, drift(drift_rng)};
@@ -137,6 +141,7 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
   }
   board.led = std::make_unique<SimulatedLed>();
   board.timer = std::make_unique<hal::ClockPeriodicTimer>(clk, kTickPeriodNs, board.first_tick_ns);
+  board.sim_arm = &simulation->simulator;
   board.simulation = simulation;
   return true;
 }

@@ -11,10 +11,15 @@
 #include <vector>
 
 #include "elbowcal/drivers/lis3mdl.hpp"
+#include "elbowcal/drivers/models/chip_model.hpp"
 #include "elbowcal/drivers/lsm6dso.hpp"
 #include "elbowcal/firmware/config.hpp"
 #include "elbowcal/hal/bus.hpp"
 #include "elbowcal/hal/gpio.hpp"
+
+namespace elbowcal::sim {
+class ArmSimulator;
+}
 
 namespace elbowcal::firmware {
 
@@ -42,6 +47,10 @@ struct Board {
   std::unique_ptr<hal::EdgeEventSource> button;     ///< zero-pose button (nullptr: none)
   std::unique_ptr<hal::DigitalOutput> led;          ///< status LED (nullptr: none)
   double sim_origin_s = 0.0;                        ///< simulated board: clock time of simulator t = 0 [s]
+  /// Simulated board: the LSM6DSO models of IMU1/IMU2 (fault injection in tests), else nullptr.
+  drivers::models::ChipModel* sim_imu_model[2] = {nullptr, nullptr};
+  /// Simulated board: the simulator (truth for tests), else nullptr.
+  const sim::ArmSimulator* sim_arm = nullptr;
 };
 
 /// Tick period [ns]: 100 Hz.
@@ -54,6 +63,8 @@ struct SimulationOptions {
   uint64_t seed = 1;          ///< simulator and chip-model randomness
   double speed = 1.0;         ///< simulated seconds per wall second (> 0)
   double max_drift_ppm = 2000.0;  ///< each chip's clock error uniform in +-this [ppm]
+  bool manual_clock = false;  ///< tests: a hal::ManualClock (time moves only through sleeps) instead
+                              ///< of the ScaledClock; only for single-threaded use
 };
 
 /// Builds the simulated board: chip models on simulated buses, fed by sim::ArmSimulator through their
