@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
@@ -136,6 +137,8 @@ TEST(Sim, GyroIntegratesToOrientation) {
         s0 = end;
       }
       EXPECT_LT(worst, 0.05) << "speed " << speed << " seed " << seed;
+      std::printf("[ figure ] speed %.1f seed %llu: RK4 (500 Hz) integration of physical_at rates, 60 s: worst %.2e deg\n",
+                  speed, static_cast<unsigned long long>(seed), worst);
       EXPECT_GT(max_rate, 2.0 * speed) << "the forearm should move near 1 Hz";
     }
   }
@@ -446,6 +449,48 @@ TEST(Sim, ValidateRejectsBadParameters) {
   }));
   EXPECT_NE(validate([] { SimParams p; p.rate_hz = 0.5; return p; }()).find("rate_hz"), std::string::npos);
   EXPECT_TRUE(validate(SimParams{}).empty());
+}
+
+}  // namespace
+
+namespace {
+
+// Figure for docs/simulator.md (printed, loosely bounded): how far a plain integration of the 100 Hz
+// noise-free samples drifts from the true orientation, i.e. the discretisation error any orientation
+// filter inherits from sampling near-1 Hz elbow motion at 100 Hz.
+TEST(Sim, SampledGyroDiscretisationFigure) {
+  for (double speed : {0.5, 1.0, 2.0}) {
+    double worst_all = 0.0;
+    double worst_rect = 0.0;
+    for (uint64_t seed : {11ULL, 12ULL, 13ULL}) {
+      SimParams p = noise_free(seed, 60.0);
+      p.motion.speed = speed;
+      ArmSimulator sim(p);
+      SimSample prev, cur;
+      ASSERT_TRUE(sim.next(prev));
+      Quat q = prev.truth.fore.orientation;
+      Quat q_rect = q;
+      double worst = 0.0;
+      auto step = [](const Quat& qq, const Vec3& rotvec) {
+        const double angle = rotvec.norm();
+        return angle > 0.0 ? Quat(qq * Quat(Eigen::AngleAxisd(angle, rotvec / angle))).normalized() : qq;
+      };
+      while (sim.next(cur)) {
+        const double dt = cur.imu.t_s - prev.imu.t_s;
+        // Trapezoidal: the mean of both samples' rates; rectangular: the new sample's rate (what most
+        // filters do).
+        q = step(q, 0.5 * (prev.imu.fore.gyr_rad_s + cur.imu.fore.gyr_rad_s) * dt);
+        q_rect = step(q_rect, cur.imu.fore.gyr_rad_s * dt);
+        worst = std::max(worst, angle_deg(q, cur.truth.fore.orientation));
+        worst_rect = std::max(worst_rect, angle_deg(q_rect, cur.truth.fore.orientation));
+        prev = cur;
+      }
+      worst_all = std::max(worst_all, worst);
+    }
+    std::printf("[ figure ] speed %.1f: 100 Hz gyro integration, forearm, 60 s, 3 seeds: worst %.3f deg trapezoidal, "
+                "%.3f deg rectangular\n", speed, worst_all, worst_rect);
+    EXPECT_LT(worst_all, 90.0);
+  }
 }
 
 }  // namespace
