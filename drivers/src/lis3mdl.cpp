@@ -124,7 +124,10 @@ ReadStatus Lis3mdl::read_sample(int64_t t_ns, MagReading& out) {
 
 ReadStatus Lis3mdl::on_data_ready(int64_t edge_t_ns, MagReading& out) {
   if (state_ != DriverState::read) return ReadStatus::not_ready;
-  return read_sample(edge_t_ns, out);
+  const ReadStatus st = read_sample(edge_t_ns, out);
+  // A failed read leaves DRDY high: service() reads again to release it.
+  release_line_ = st == ReadStatus::error;
+  return st;
 }
 
 ReadStatus Lis3mdl::poll(int64_t now_ns, MagReading& out) {
@@ -141,6 +144,11 @@ ReadStatus Lis3mdl::poll(int64_t now_ns, MagReading& out) {
 
 void Lis3mdl::service() {
   const int64_t now = clock_.now_ns();
+  if (state_ == DriverState::read && release_line_) {
+    std::array<uint8_t, reg::kSampleBurstLength> raw{};
+    if (read_burst(reg::kOutXL, raw, multi())) release_line_ = false;
+    else note_read_error();
+  }
   if (state_ == DriverState::read &&
       now - last_data_ns_ > static_cast<int64_t>(retry_.watchdog_periods) * period_ns_) {
     if (rearms_without_data_ >= retry_.watchdog_max_rearms) {

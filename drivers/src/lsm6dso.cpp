@@ -135,6 +135,7 @@ void Lsm6dso::on_configured() {
   read_burst(reg::kSampleBurstStart, raw);
   last_edge_ns_ = clock_.now_ns();
   rearms_without_edge_ = 0;
+  release_line_ = false;
 }
 
 void Lsm6dso::decode(std::span<const uint8_t, reg::kSampleBurstLength> raw, ImuReading& out) const {
@@ -155,10 +156,13 @@ ReadStatus Lsm6dso::on_data_ready(int64_t edge_t_ns, ImuReading& out) {
   if (state_ != DriverState::read) return ReadStatus::not_ready;
   std::array<uint8_t, reg::kSampleBurstLength> raw{};
   if (!read_burst(reg::kSampleBurstStart, raw)) {
+    // The failed read left the latched line high: service() reads again to release it.
+    release_line_ = true;
     note_read_error();
     return ReadStatus::error;
   }
   note_read_ok();
+  release_line_ = false;
   decode(raw, out);
   out.t_ns = edge_t_ns;
   out.sequence = counters_.samples++;
@@ -191,6 +195,11 @@ void Lsm6dso::watchdog(int64_t now_ns) {
 
 void Lsm6dso::service() {
   const int64_t now = clock_.now_ns();
+  if (state_ == DriverState::read && release_line_) {
+    std::array<uint8_t, reg::kSampleBurstLength> raw{};
+    if (read_burst(reg::kSampleBurstStart, raw)) release_line_ = false;
+    else note_read_error();
+  }
   watchdog(now);
   service_common(now);
 }

@@ -63,6 +63,7 @@ class Lis3mdl final : public RegisterDriver {
   std::array<RegisterSetting, 5> settings_{};
   int64_t last_data_ns_ = 0;
   int rearms_without_data_ = 0;
+  bool release_line_ = false;  ///< an edge-triggered read failed: re-read to release DRDY
 };
 
 }  // namespace elbowcal::drivers

@@ -121,6 +121,7 @@ class Lsm6dso final : public RegisterDriver {
   std::array<RegisterSetting, 7> settings_{};
   int64_t last_edge_ns_ = 0;
   int rearms_without_edge_ = 0;
+  bool release_line_ = false;  ///< a sample read failed: re-read to release the latched line
 };
 
 }  // namespace elbowcal::drivers
