@@ -362,7 +362,7 @@ TEST_F(ReplayCli, SummaryJsonHasTruthSectionsOnlyWithTruth) {
   std::from_chars(pj.data() + rate_begin, pj.data() + pj.size(), rate);
   EXPECT_NEAR(rate, 100.0, 1e-6) << pj;
   for (const char* key : {"\"zero_pose_taken\":", "\"motion_onset_t_s\":", "\"converged_t_s\":",
-                          "\"flexion_axis\":", "\"pronation_axis\":", "\"heading\":\"6d\""}) {
+                          "\"flexion_axis\":", "\"pronation_axis\":", "\"heading\":"}) {
     EXPECT_NE(pj.find(key), std::string::npos) << key << " in " << pj;
   }
 
@@ -385,10 +385,14 @@ TEST_F(ReplayCli, HeadingOption) {
   r = run(q(nine) + " --heading 9d");
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("heading:          9d"), std::string::npos) << r.err;
-  r = run(q(nine));
-  EXPECT_NE(r.err.find("heading:          auto"), std::string::npos) << r.err;
-  r = run(q(six));
+  r = run(q(six) + " --heading 6d --summary-json " + q(dir_ / "six.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("heading:          6d"), std::string::npos) << r.err;
+  EXPECT_NE(read_file(dir_ / "six.json").find("\"heading\":\"6d\",\"heading_source\":\"option\""),
+            std::string::npos);
+  r = run(q(nine) + " --summary-json " + q(dir_ / "nine.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(read_file(dir_ / "nine.json").find("\"heading_source\":\"tracker_default\""), std::string::npos);
   r = run(q(six) + " --heading auto --side left");
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("side:             left"), std::string::npos) << r.err;

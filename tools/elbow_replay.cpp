@@ -79,6 +79,20 @@ void set_heading(P& params, HeadingOption option) {
 }
 constexpr bool kHeadingParamWired = HasHeadingParam<elbowcal::TrackerParams>;
 
+/// The option name of the mode in `params`, or "" when the tracker has no heading mode.
+template <class P>
+const char* heading_param_name(const P& params) {
+  if constexpr (HasHeadingParam<P>) {
+    using Mode = decltype(params.heading);
+    if (params.heading == Mode::imu_6d) return "6d";
+    if (params.heading == Mode::mag_9d) return "9d";
+    return "auto";
+  } else {
+    (void)params;
+    return "";
+  }
+}
+
 struct Options {
   std::string input;
   std::string output;  ///< empty: stdout
@@ -313,7 +327,8 @@ class Replay {
   std::unique_ptr<OutputCsvWriter> writer_;
   std::FILE* out_file_ = nullptr;
   std::FILE* summary_file_ = nullptr;
-  HeadingOption heading_ = HeadingOption::six_d;
+  HeadingOption heading_ = HeadingOption::six_d;  ///< the --heading option, if given
+  std::string heading_label_;                      ///< mode in effect ("" = the tracker has none)
   double sample_rate_hz_ = kDefaultSampleRate_hz;
   std::size_t rate_differences_ = 0;
   TrackerOutput last_out_;
@@ -438,8 +453,6 @@ int Replay::run() {
       return input_error(reader_->display_name() + ":" + std::to_string(layout.header_line) +
                          ": --heading 9d needs magnetometer columns mag1_x..z and mag2_x..z");
     }
-  } else {
-    heading_ = has_mag ? HeadingOption::automatic : HeadingOption::six_d;
   }
   have_truth_axes_ = layout.has_flexion_axis_true || layout.has_pronation_axis_true;
   have_truth_angles_ = layout.has_flexion_true || layout.has_pronation_true;
@@ -475,7 +488,9 @@ int Replay::run() {
   TrackerParams params;
   params.sample_rate_hz = sample_rate_hz_;
   params.side = opt_.side;
-  set_heading(params, heading_);
+  // Without --heading the tracker's own default stands (issue 6: auto when magnetometer data exists).
+  if (opt_.heading_given) set_heading(params, heading_);
+  heading_label_ = opt_.heading_given ? heading_name(heading_) : heading_param_name(params);
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
@@ -535,9 +550,15 @@ void Replay::print_summary() const {
   if (reader_->skipped_rows()) skipped += " (first at line " + std::to_string(reader_->first_skipped_line()) + ")";
   if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
   line(skipped);
-  line(std::string("  heading:          ") + heading_name(heading_) +
-       (kHeadingParamWired ? "" : " (accepted; this tracker has no heading mode yet)") +
-       (kTrackerOutputsHeading ? "" : " (no heading offset output yet)"));
+  std::string heading = "  heading:          ";
+  if (!kHeadingParamWired) {
+    heading += opt_.heading_given ? heading_label_ + " (accepted; this tracker has no heading mode yet)"
+                                  : std::string("(this tracker has no heading mode yet)");
+  } else {
+    heading += heading_label_ + (opt_.heading_given ? "" : " (tracker default)");
+  }
+  if (!kTrackerOutputsHeading) heading += "; no heading offset output yet";
+  line(heading);
   line(std::string("  side:             ") + (opt_.side == ArmSide::left ? "left" : "right"));
   line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
@@ -617,7 +638,9 @@ std::string Replay::summary_json() const {
   j.key("first_skipped_line");
   j.text += reader_->skipped_rows() ? std::to_string(reader_->first_skipped_line()) : "null";
   j.integer("tracker_skipped_samples", s.skipped_samples);
-  j.string("heading", heading_name(heading_));
+  j.key("heading");
+  j.text += heading_label_.empty() ? std::string("null") : "\"" + heading_label_ + "\"";
+  j.string("heading_source", opt_.heading_given ? "option" : "tracker_default");
   j.boolean("heading_mode_wired", kHeadingParamWired);
   j.boolean("heading_offset_output", kTrackerOutputsHeading);
   j.string("side", opt_.side == ArmSide::left ? "left" : "right");
