@@ -21,6 +21,7 @@
 #pragma once
 
 #include <cmath>
+#include <algorithm>
 #include <cstdint>
 
 #include "elbowcal/fixed_point.hpp"
@@ -30,9 +31,10 @@ namespace elbowcal {
 
 /// Tunable parameters. Units in the names; every default is the one used for docs/filter-accuracy.md.
 struct OrientationFilterParams {
-  /// Time constant of the inertial-frame accelerometer low-pass (sum of both stages) [s]. Larger:
-  /// more tolerance to linear acceleration, slower inclination convergence. Default 3.0.
-  double tau_acc_s = 3.0;
+  /// Time constant of the inertial-frame accelerometer low-pass: the sum of both first-order stages,
+  /// i.e. its DC group delay [s]. Larger: more tolerance to linear acceleration, more reliance on the
+  /// gyro (and its bias estimate). Default 4.0.
+  double tau_acc_s = 4.0;
   /// Time constant of the magnetometer heading correction [s]. Default 9.0.
   double tau_mag_s = 9.0;
 
@@ -40,18 +42,23 @@ struct OrientationFilterParams {
   bool motion_bias_estimation = true;
   /// Estimate the gyro bias at rest from the low-passed gyro. Default true.
   bool rest_bias_estimation = true;
+  /// 9D: also use the heading correction as a measurement of the bias about the vertical (the one
+  /// component the accelerometer never sees while the sensor turns about the vertical). Default
+  /// false: it helps on synthetic data but costs ~0.015 deg of 9D total on BROAD (docs/filter-accuracy.md).
+  bool heading_bias_estimation = false;
   /// Detect and reject magnetic disturbances. Default true.
   bool mag_disturbance_rejection = true;
 
   /// Initial standard deviation of the bias estimate [rad/s]; also the bound of its uncertainty.
   /// Default 0.5 deg/s.
   double bias_sigma_init_rad_s = 0.5 * kRadPerDeg;
-  /// Time in which the bias uncertainty grows by bias_sigma_motion_rad_s when unobserved [s].
-  /// Default 100.
+  /// Time in which an unobserved bias's uncertainty grows by 0.1 deg/s (std) [s]. Default 100.
   double bias_forgetting_time_s = 100.0;
-  /// Noise of the bias seen through the inclination correction during motion [rad/s]. Default 0.1 deg/s.
+  /// Steady-state standard deviation of the bias estimate during sustained motion [rad/s]; sets the
+  /// weight of the inclination correction as a bias measurement. Default 0.1 deg/s.
   double bias_sigma_motion_rad_s = 0.1 * kRadPerDeg;
-  /// Noise of the low-passed gyro as a bias measurement at rest [rad/s]. Default 0.03 deg/s.
+  /// Steady-state standard deviation of the bias estimate during sustained rest [rad/s]; sets the
+  /// weight of the low-passed gyro as a bias measurement. Default 0.03 deg/s.
   double bias_sigma_rest_rad_s = 0.03 * kRadPerDeg;
   /// Bias estimate is clipped to +- this per axis [rad/s]. Default 2 deg/s.
   double bias_max_rad_s = 2.0 * kRadPerDeg;
@@ -157,8 +164,11 @@ struct OrientationFilterCoefficients {
   // The bias Kalman filter works in scaled units: bias * kBiasScale [rad/s], variances * kBiasScale^2.
   T bias_p_init{};                ///< initial and maximum variance, scaled [(rad/s)^2]
   T bias_p_growth{};              ///< variance added per sample, scaled [(rad/s)^2]
-  T bias_r_motion{};              ///< measurement variance during motion, scaled [(rad/s)^2]
-  T bias_r_rest{};                ///< measurement variance at rest, scaled [(rad/s)^2]
+  T bias_r_motion{};              ///< measurement variance during motion, scaled, / meas_scale^2
+  T bias_r_rest{};                ///< measurement variance at rest, scaled, / meas_scale^2
+  /// 1 / meas_scale: measurement rows and values are divided by a power of two meas_scale so that
+  /// the measurement variances fit the fixed-point range [1].
+  T bias_meas_unscale{};
   /// Cube root of 2 kBiasScale / T: applied three times, turns a correction quaternion component into
   /// a scaled rate [rad/s] while every intermediate stays within the fixed-point range [1/s^(1/3)].
   T rate_scale_cbrt{};
@@ -176,6 +186,7 @@ struct OrientationFilterCoefficients {
   uint32_t mag_min_undisturbed_samples = 0;  ///< [samples]
   uint32_t mag_max_rejection_samples = 0;    ///< [samples]
   uint32_t mag_rejection_recovery = 1;       ///< rejection counter decrement per undisturbed sample
+  uint32_t mag_bias_settle_samples = 0;      ///< steady heading correction needed before bias use (3 tau_mag)
   T mag_forced_gain_factor{};                ///< 1 / mag_rejection_factor [1]
 };
 
@@ -208,6 +219,9 @@ struct OrientationFilterState {
   uint32_t mag_undisturbed_samples = 0;
   uint32_t mag_reject_samples = 0;
   uint32_t mag_samples = 0;      ///< heading corrections applied since reset (saturating)
+  filter_detail::V3<T> rot2_lp;  ///< row 2 of R(sensor -> E'), low-passed like the heading correction
+  T rb2_lp{};                    ///< (row 2 of R) . bias, scaled, low-passed the same way
+  uint32_t mag_clean_samples = 0;  ///< consecutive samples of steady, undisturbed heading correction
   filter_detail::V3<T> last_gyr;  ///< last gyro sample [rad/s] (motion test for a new field)
   uint64_t rejected_inputs = 0;  ///< non-finite samples ignored
 };
@@ -241,12 +255,24 @@ class OrientationFilter {
     const double s2 = kBiasScale * kBiasScale;
     const double sigma_init = params.bias_sigma_init_rad_s;
     k.bias_p_init = c(sigma_init * sigma_init * s2);
-    const double sm = params.bias_sigma_motion_rad_s;
-    k.bias_p_growth =
-        c(params.bias_forgetting_time_s > 0.0 ? sm * sm * s2 * ts / params.bias_forgetting_time_s : 0.0);
-    k.bias_r_motion = c(sm * sm * s2);
-    const double sr = params.bias_sigma_rest_rad_s;
-    k.bias_r_rest = c(sr * sr * s2);
+    // Process noise: the variance grows by (0.1 deg/s)^2 per forgetting time.
+    const double growth = params.bias_forgetting_time_s > 0.0
+                              ? (0.1 * kRadPerDeg) * (0.1 * kRadPerDeg) * s2 * ts / params.bias_forgetting_time_s
+                              : 0.0;
+    k.bias_p_growth = c(growth);
+    // A scalar random walk (growth v per step) measured with noise r settles at P ~ sqrt(v r). Choose r
+    // so that it settles at the requested steady-state variance p: r = p^2 / v + p.
+    auto meas_var = [growth, s2](double sigma) {
+      const double p = sigma * sigma * s2;
+      return growth > 0.0 ? p * p / growth + p : p;
+    };
+    const double r_motion = meas_var(params.bias_sigma_motion_rad_s);
+    const double r_rest = meas_var(params.bias_sigma_rest_rad_s);
+    double meas_scale = 1.0;
+    while (std::max(r_motion, r_rest) / (meas_scale * meas_scale) > 16.0 && meas_scale < 65536.0) meas_scale *= 2.0;
+    k.bias_r_motion = c(r_motion / (meas_scale * meas_scale));
+    k.bias_r_rest = c(r_rest / (meas_scale * meas_scale));
+    k.bias_meas_unscale = c(1.0 / meas_scale);
     k.rate_scale_cbrt = c(std::cbrt(2.0 * kBiasScale / ts));
     k.bias_max_scaled = c(params.bias_max_rad_s * kBiasScale);
     k.bias_step_max = c(2.0 * params.bias_max_rad_s * ts);  // on the quaternion component: half angle
@@ -264,6 +290,7 @@ class OrientationFilter {
     const double factor = params.mag_rejection_factor >= 1.0 ? params.mag_rejection_factor : 1.0;
     k.mag_rejection_recovery = static_cast<uint32_t>(std::lround(factor < 1000.0 ? factor : 1000.0));
     k.mag_forced_gain_factor = c(1.0 / factor);
+    k.mag_bias_settle_samples = samples(3.0 * params.tau_mag_s);
     reset();
   }
 
@@ -461,15 +488,19 @@ class OrientationFilter {
         const T f = k.rate_scale_cbrt;
         const T drift0 = -(clip(corr.x, k.bias_step_max) * f * f * f);
         const T drift1 = -(clip(corr.y, k.bias_step_max) * f * f * f);
-        bias_measurement(s.rot_lp2[0], drift0 + s.rb_lp2[0], k.bias_r_motion);
-        bias_measurement(s.rot_lp2[1], drift1 + s.rb_lp2[1], k.bias_r_motion);
+        const T u = k.bias_meas_unscale;
+        const V h0{s.rot_lp2[0].x * u, s.rot_lp2[0].y * u, s.rot_lp2[0].z * u};
+        const V h1{s.rot_lp2[1].x * u, s.rot_lp2[1].y * u, s.rot_lp2[1].z * u};
+        bias_measurement(h0, (drift0 + s.rb_lp2[0]) * u, k.bias_r_motion);
+        bias_measurement(h1, (drift1 + s.rb_lp2[1]) * u, k.bias_r_motion);
       }
     }
     if (params_.rest_bias_estimation && s.resting) {
-      const T scale = cst(kBiasScale);
-      bias_measurement(V{one, T{}, T{}}, s.rest_gyr_lp.x * scale, k.bias_r_rest);
-      bias_measurement(V{T{}, one, T{}}, s.rest_gyr_lp.y * scale, k.bias_r_rest);
-      bias_measurement(V{T{}, T{}, one}, s.rest_gyr_lp.z * scale, k.bias_r_rest);
+      const T u = k.bias_meas_unscale;
+      const T scale = cst(kBiasScale) * u;
+      bias_measurement(V{u, T{}, T{}}, s.rest_gyr_lp.x * scale, k.bias_r_rest);
+      bias_measurement(V{T{}, u, T{}}, s.rest_gyr_lp.y * scale, k.bias_r_rest);
+      bias_measurement(V{T{}, T{}, u}, s.rest_gyr_lp.z * scale, k.bias_r_rest);
     }
     s.bias_scaled.x = clip(s.bias_scaled.x, k.bias_max_scaled);
     s.bias_scaled.y = clip(s.bias_scaled.y, k.bias_max_scaled);
@@ -575,10 +606,29 @@ class OrientationFilter {
       }
     }
 
+    // Row 2 of R(sensor -> E') and R2 . bias through the heading correction's own low-pass: in steady
+    // state the correction rate equals LP(R2) b_true - LP(R2 b) (see the inclination counterpart).
+    const T two = cst(2.0);
+    const V row2{two * (q6.x * q6.z - q6.w * q6.y), two * (q6.y * q6.z + q6.w * q6.x),
+                 one - two * (q6.x * q6.x + q6.y * q6.y)};
+    const T rb2 = dot(row2, s.bias_scaled);
+    if (s.mag_samples == 0) {
+      s.rot2_lp = row2;
+      s.rb2_lp = rb2;
+    } else {
+      lowpass(s.rot2_lp, row2, k.k_mag);
+      lowpass(s.rb2_lp, rb2, k.k_mag);
+    }
+
     // --- Heading gain: averaging start-up, zero while rejecting, reduced when forced.
     T gain = k.k_mag;
-    if (s.mag_samples < k.mag_init_samples) gain = tmax(gain, ScalarTraits<T>::reciprocal(s.mag_samples + 1));
+    bool steady = true;
+    if (s.mag_samples < k.mag_init_samples) {
+      gain = tmax(gain, ScalarTraits<T>::reciprocal(s.mag_samples + 1));
+      steady = false;
+    }
     if (s.mag_disturbed) {
+      s.mag_clean_samples = 0;
       if (s.mag_reject_samples < k.mag_max_rejection_samples) {
         ++s.mag_reject_samples;
         return;
@@ -626,6 +676,18 @@ class OrientationFilter {
     s.heading_w = nw * f;
     s.heading_z = nz * f;
     s.mag_samples = inc(s.mag_samples);
+
+    // --- Heading correction as a bias measurement (about the vertical of E').
+    s.mag_clean_samples = steady ? inc(s.mag_clean_samples) : 0;
+    if (params_.heading_bias_estimation && params_.motion_bias_estimation && !s.resting &&
+        s.mag_clean_samples >= k.mag_bias_settle_samples) {
+      // Correction angle ~ 2 pz [rad]; drift = -(its rate); f^3 = 2 kBiasScale / T as for inclination.
+      const T fc = k.rate_scale_cbrt;
+      const T drift = -(clip(pz, k.bias_step_max) * fc * fc * fc);
+      const T u = k.bias_meas_unscale;
+      const V h{s.rot2_lp.x * u, s.rot2_lp.y * u, s.rot2_lp.z * u};
+      bias_measurement(h, (drift + s.rb2_lp) * u, k.bias_r_motion);
+    }
   }
 
   OrientationFilterParams params_;

@@ -76,6 +76,7 @@ bool set_param(OrientationFilterParams& p, const std::string& name, double v) {
       {"motion_bias_estimation", &OrientationFilterParams::motion_bias_estimation},
       {"rest_bias_estimation", &OrientationFilterParams::rest_bias_estimation},
       {"mag_disturbance_rejection", &OrientationFilterParams::mag_disturbance_rejection},
+      {"heading_bias_estimation", &OrientationFilterParams::heading_bias_estimation},
   };
   for (const Flag& f : flags) {
     if (name == f.name) {
@@ -255,8 +256,11 @@ int main(int argc, char** argv) {
     } else {
       auto col = [](bool on, double v) {
         char buf[32];
-        std::snprintf(buf, sizeof buf, on ? "%9.3f" : "%9s", on ? v : 0.0);
-        if (!on) std::snprintf(buf, sizeof buf, "%9s", "-");
+        if (on) {
+          std::snprintf(buf, sizeof buf, "%9.3f", v);
+        } else {
+          std::snprintf(buf, sizeof buf, "%9s", "-");
+        }
         return std::string(buf);
       };
       std::printf("%-46s %s %s %s %s\n", trial.name.c_str(), col(run9, r9.total_deg).c_str(),
@@ -280,9 +284,17 @@ int main(int argc, char** argv) {
     if (run9) print_json("mean", true, mean9);
     if (run6) print_json("mean", false, mean6);
   } else {
-    std::printf("%-46s %9.3f %9.3f %9.3f %9.3f\n", "mean", run9 ? mean9.total_deg : NAN,
-                run9 ? mean9.heading_deg : NAN, run9 ? mean9.inclination_deg : NAN,
-                run6 ? mean6.inclination_deg : NAN);
+    auto col = [](bool on, double v) {
+      char buf[32];
+      if (on) {
+        std::snprintf(buf, sizeof buf, "%9.3f", v);
+      } else {
+        std::snprintf(buf, sizeof buf, "%9s", "-");
+      }
+      return std::string(buf);
+    };
+    std::printf("%-46s %s %s %s %s\n", "mean", col(run9, mean9.total_deg).c_str(), col(run9, mean9.heading_deg).c_str(),
+                col(run9, mean9.inclination_deg).c_str(), col(run6, mean6.inclination_deg).c_str());
   }
   return 0;
 }
