@@ -373,6 +373,28 @@ TEST(RecordingReader, HeaderOnlyHasNoRows) {
   EXPECT_EQ(reader->next(row), ReadStatus::end);
 }
 
+TEST(RecordingReader, WideHeaderWithThousandsOfColumns) {
+  // 10 000 unknown columns around the required ones (about 60 KiB of header), then a duplicate.
+  std::string header = "t";
+  std::string row = "0.5";
+  for (int i = 0; i < 10000; ++i) {
+    header += ",u" + std::to_string(i);
+    row += ",x";
+    if (i == 6000) {
+      header += kHeader.substr(1);  // ",gyr1_x,...,acc2_z"
+      row += ",1,2,3,4,5,6,7,8,9,10,11,12";
+    }
+  }
+  ASSERT_LE(header.size(), kMaxLineBytes);
+  const ReadResult r = read_all(header + "\n" + row + "\n");
+  ASSERT_EQ(r.status, ReadStatus::end) << r.error;
+  ASSERT_EQ(r.rows.size(), 1u);
+  EXPECT_EQ(r.rows[0].sample.t_s, 0.5);
+  EXPECT_EQ(r.rows[0].sample.fore.acc_m_s2, Vec3(10, 11, 12));
+  const ReadResult dup = read_all(header + ",u9999\n");
+  EXPECT_EQ(dup.error, "x.csv:1:10014 (u9999): duplicate column (also column 10013)");
+}
+
 TEST(RecordingReader, LineOfExactlyTheLimitIsAccepted) {
   // Pad an unknown column so the line is exactly kMaxLineBytes long.
   std::string row = "0,1,2,3,4,5,6,7,8,9,10,11,12,";

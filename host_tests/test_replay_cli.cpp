@@ -256,6 +256,17 @@ TEST_F(ReplayCli, RefusesToOverwrite) {
   EXPECT_EQ(read_file(in), make_recording(150, 3));
 }
 
+TEST_F(ReplayCli, WriteFailureExitsOne) {
+  if (!fs::exists("/dev/full")) GTEST_SKIP() << "/dev/full not available";
+  const fs::path in = file("in.csv", make_recording(3000, 13));
+  const fs::path err = dir_ / "err.txt";
+  const std::string cmd = q(kBinary) + " " + q(in) + " >/dev/full 2>" + q(err);
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  EXPECT_NE(read_file(err).find("elbow-replay: <stdout>: write error"), std::string::npos) << read_file(err);
+}
+
 TEST_F(ReplayCli, OneRowPerInputRowWithTheSameTime) {
   for (const unsigned seed : {4u, 5u, 6u}) {
     const int rows = 400 + static_cast<int>(seed) * 37;

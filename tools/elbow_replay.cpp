@@ -290,15 +290,15 @@ struct JsonObject {
   std::string done() { return text + "}"; }
 };
 
+// Summary text: a non-finite value (a tracker bug) prints as "n/a", never as nan.
 std::string fmt(const char* format, double v) {
+  if (!std::isfinite(v)) return "n/a";
   char buf[64];
   std::snprintf(buf, sizeof buf, format, v);
   return buf;
 }
 std::string fmt_vec(const Vec3& v) {
-  char buf[128];
-  std::snprintf(buf, sizeof buf, "[%.6f, %.6f, %.6f]", v.x(), v.y(), v.z());
-  return buf;
+  return "[" + fmt("%.6f", v.x()) + ", " + fmt("%.6f", v.y()) + ", " + fmt("%.6f", v.z()) + "]";
 }
 
 /// Accuracy of one angle over a set of rows.
@@ -316,7 +316,7 @@ class Replay {
 
  private:
   int input_error(const std::string& message);
-  void process(const RecordingRow& row);
+  bool process(const RecordingRow& row);  ///< false: the output write failed
   void print_summary() const;
   std::string summary_json() const;
   void add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const TrackerOutput& out) const;
@@ -376,7 +376,7 @@ void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const Tra
   if (row.has_pronation_true) acc.pronation.add(wrap_deg(out.pronation_deg - row.pronation_true_deg));
 }
 
-void Replay::process(const RecordingRow& row) {
+bool Replay::process(const RecordingRow& row) {
   OutputRecord record;
   if (row.t_finite) {
     if (!have_t_) first_t_s_ = row.sample.t_s;
@@ -428,7 +428,7 @@ void Replay::process(const RecordingRow& row) {
     record.tracker.quality = 0.0;
     record.tracker.hold = HoldReason::bad_sample;
   }
-  writer_->write(record);
+  return writer_->write(record);
 }
 
 int Replay::run() {
@@ -496,19 +496,20 @@ int Replay::run() {
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
                                               opt_.json ? OutputFormat::json_lines : OutputFormat::csv);
   writer_->write_header();
-  for (const RecordingRow& row : ahead) process(row);
+  bool write_ok = true;
+  for (const RecordingRow& row : ahead) write_ok = write_ok && process(row);
   ahead.clear();
   ahead.shrink_to_fit();
   if (!ended) {
     RecordingRow row;
-    for (;;) {
+    while (write_ok) {  // stop at the first failed write (full disk, closed pipe)
       const ReadStatus status = reader_->next(row);
       if (status == ReadStatus::error) return input_error(reader_->error());
       if (status == ReadStatus::end) break;
-      process(row);
+      write_ok = process(row);
     }
   }
-  if (!writer_->finish()) {
+  if (!writer_->finish() || !write_ok) {
     return input_error((opt_.output.empty() ? std::string("<stdout>") : opt_.output) +
                        ": write error: " + std::strerror(errno));
   }

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <system_error>
+#include <unordered_map>
 #include <utility>
 
 namespace elbowcal::recording {
@@ -251,13 +252,15 @@ ReadStatus RecordingReader::parse_header(std::string_view content) {
   layout_.column_count = column_names_.size();
   column_slot_.assign(column_names_.size(), -1);
 
+  // Duplicates via a hash set: a 64 KiB header can have 32 768 names, too many for a pairwise check.
+  std::unordered_map<std::string_view, std::size_t> first_column_of;
+  first_column_of.reserve(column_names_.size());
   for (std::size_t c = 0; c < column_names_.size(); ++c) {
     const std::string& name = column_names_[c];
     if (name.empty()) continue;  // an unnamed column is ignored like an unknown one
-    for (std::size_t d = 0; d < c; ++d) {
-      if (column_names_[d] == name) {
-        return fail(where(c) + ": duplicate column (also column " + to_display(d + 1) + ")");
-      }
+    const auto [it, inserted] = first_column_of.emplace(name, c);
+    if (!inserted) {
+      return fail(where(c) + ": duplicate column (also column " + to_display(it->second + 1) + ")");
     }
     for (std::size_t s = 0; s < kSlotCount; ++s) {
       if (name == kSlotNames[s]) {
