@@ -2,6 +2,8 @@
 // MTw-class noise: gyro 0.1 deg/s per sample, bias up to 0.5 deg/s per axis, accel 0.03 m/s^2.
 #include "elbowcal/zero_pose.hpp"
 
+#include "elbowcal/orientation_filter.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -9,6 +11,10 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 #include <limits>
 #include <memory>
 #include <new>
@@ -188,13 +194,16 @@ TEST(ZeroPose, MotionBeforeHoldTimeRestarts) {
     EXPECT_EQ(moving.window_samples, 0U);
     EXPECT_FALSE(det->has_zero());
     ASSERT_GT(rotation_angle(first.q_upper_from_fore(), feed.pose.q_upper_from_fore()), 5.0 * kRadPerDeg);
+    // The gyro average still holds motion for up to gyro_average_samples after the motion ends.
+    const int lag = static_cast<int>(det->coefficients().gyro_average_samples);
     int captured_at = -1;
-    for (int i = 0; i < 150 && captured_at < 0; ++i) {
+    for (int i = 0; i < 200 && captured_at < 0; ++i) {
       if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
     }
-    EXPECT_EQ(captured_at, 99) << "seed " << seed;
+    EXPECT_GE(captured_at, 99) << "seed " << seed;
+    EXPECT_LE(captured_at, 99 + lag) << "seed " << seed;
     ASSERT_TRUE(det->has_zero());
-    EXPECT_EQ(det->zero_pose().last_sample_index, 80U + 50U + 99U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, static_cast<uint64_t>(80 + 50 + captured_at));
     expect_zero_matches(det->zero_pose(), feed.pose);  // nothing of the first pose in it
   }
 }
@@ -266,7 +275,9 @@ TEST(ZeroPose, RezeroRequestMakesTheNextStillPeriodTheZero) {
     for (int i = 0; i < 300; ++i) {
       const ZeroPoseStatus s = feed.still(*det);
       ASSERT_EQ(s.event, ZeroPoseEvent::none);
-      ASSERT_EQ(s.check, StillCheck::still);
+      if (i >= static_cast<int>(det->coefficients().gyro_average_samples)) {
+        ASSERT_EQ(s.check, StillCheck::still) << i;
+      }
     }
     EXPECT_EQ(det->zero_pose().q_upper_from_fore.coeffs(), first_zero.coeffs());
     expect_zero_matches(det->zero_pose(), first);
@@ -291,7 +302,7 @@ TEST(ZeroPose, RezeroRequestMakesTheNextStillPeriodTheZero) {
     det->request_rezero();
     for (int i = 0; i < 30; ++i) feed.still(*det);
     feed.move(*det, 60);
-    for (int i = 0; i < 100; ++i) feed.still(*det);
+    for (int i = 0; i < 130; ++i) feed.still(*det);
     EXPECT_FALSE(det->rezero_pending());
     expect_zero_matches(det->zero_pose(), feed.pose);
   }
@@ -357,6 +368,59 @@ TEST(ZeroPose, SlowMotionIsNotStill) {
     const ZeroPoseStatus s4 = det4->update(Vec3::Zero(), Vec3(0, 0, 9.81), Vec3::Zero(),
                                            Vec3(0, 0, 13.0), Quat::Identity());
     EXPECT_EQ(s4.check, StillCheck::fore_acc_norm);
+  }
+}
+
+// A standing wearer's upper arm: gyro oscillating by +-6 deg/s at 5 Hz around zero (tremor, as on
+// the shared real recording) is still; the same tremor around a 4 deg/s drift is not (the 0.25 s
+// mean leaks up to ~1.1 deg/s of a 5 Hz tremor); one 25 deg/s sample ends the run.
+TEST(ZeroPose, TremorIsStillButDriftAndSpikesAreNot) {
+  for (uint64_t seed = 141; seed <= 146; ++seed) {
+    Feed feed(seed);
+    const Vec3 tremor_axis = feed.random_unit();
+    auto tremor = [&](int i) {
+      return tremor_axis * (6.0 * kRadPerDeg * std::sin(2.0 * kPi * 5.0 * 0.01 * i + 0.3));
+    };
+    auto feed_one = [&](ZeroPoseDetector& det, int i, const Vec3& extra_upper) {
+      return det.update(tremor(i) + extra_upper + feed.noise3(0.1 * kRadPerDeg),
+                        feed.pose.up_upper() * kGravity_m_s2 + feed.noise3(0.03),
+                        feed.noise3(0.1 * kRadPerDeg),
+                        feed.pose.up_fore() * kGravity_m_s2 + feed.noise3(0.03),
+                        feed.pose.q_upper_from_fore() * feed.small_rotation(0.1 * kRadPerDeg));
+    };
+    auto det = make_detector();
+    int captured_at = -1;
+    for (int i = 0; i < 200 && captured_at < 0; ++i) {
+      if (feed_one(*det, i, Vec3::Zero()).event == ZeroPoseEvent::captured) captured_at = i;
+    }
+    // Until the gyro average has filled, a partial average of the tremor may exceed the threshold.
+    const int lag = static_cast<int>(det->coefficients().gyro_average_samples);
+    EXPECT_GE(captured_at, 99) << "seed " << seed;
+    EXPECT_LE(captured_at, 99 + lag) << "seed " << seed;
+    expect_zero_matches(det->zero_pose(), feed.pose);
+
+    auto drifting = make_detector();
+    const Vec3 drift = feed.random_unit() * (4.0 * kRadPerDeg);
+    for (int i = 0; i < 300; ++i) {
+      const ZeroPoseStatus s = feed_one(*drifting, i, drift);
+      if (i >= lag) {
+        ASSERT_EQ(s.check, StillCheck::upper_rotating) << i;
+      }
+      ASSERT_NE(s.event, ZeroPoseEvent::captured);
+    }
+    EXPECT_FALSE(drifting->has_zero());
+
+    auto spiky = make_detector();
+    for (int i = 0; i < 80; ++i) {
+      const ZeroPoseStatus s = feed_one(*spiky, i, Vec3::Zero());
+      if (i >= lag) {
+        ASSERT_EQ(s.check, StillCheck::still) << i;
+      }
+    }
+    ASSERT_GT(spiky->state().window_count, 40U);
+    const ZeroPoseStatus spike = feed_one(*spiky, 80, feed.random_unit() * (25.0 * kRadPerDeg));
+    EXPECT_EQ(spike.check, StillCheck::upper_rotating);
+    EXPECT_EQ(spike.window_samples, 0U);
   }
 }
 
@@ -488,10 +552,97 @@ TEST(ZeroPose, ParametersAreSanitised) {
   EXPECT_EQ(det->coefficients().hold_samples, 100U);
   EXPECT_EQ(det->params().gyro_still_threshold_rad_s, ZeroPoseParams{}.gyro_still_threshold_rad_s);
   EXPECT_EQ(det->params().acc_deviation_threshold_m_s2, ZeroPoseParams{}.acc_deviation_threshold_m_s2);
+  EXPECT_EQ(det->coefficients().gyro_average_samples, 25U);
   ZeroPoseParams fast;
   fast.sample_rate_hz = 400.0;
   fast.hold_time_s = 0.5;
+  fast.gyro_average_time_s = 1.0;
   EXPECT_EQ(ZeroPoseDetector(fast).coefficients().hold_samples, 200U);
+  EXPECT_EQ(ZeroPoseDetector(fast).coefficients().gyro_average_samples, kZeroPoseMaxGyroAverageSamples);
+}
+
+// Real data: ../shared/data/arm/qmt_right_arm.csv (6D, 100 Hz, t = 40..140 s). The wearer stands
+// still until about 44.5 s, then moves. With R(1<-2) from the project's 6D orientation filters the
+// detector must capture a zero in that first still phase, refine it while it lasts, and keep it fixed
+// once the motion starts.
+TEST(ZeroPose, RealRecordingStandingStillGivesAZero) {
+  const std::string path = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/arm/qmt_right_arm.csv";
+  std::ifstream in(path);
+  if (!in) GTEST_SKIP() << "shared recording not found: " << path;
+  std::string line;
+  ASSERT_TRUE(static_cast<bool>(std::getline(in, line)));
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(line);
+    std::string name;
+    while (std::getline(ss, name, ',')) names.push_back(name);
+  }
+  auto column = [&](const std::string& name) {
+    for (size_t i = 0; i < names.size(); ++i) {
+      if (names[i] == name) return static_cast<int>(i);
+    }
+    return -1;
+  };
+  const char* wanted[] = {"t",      "gyr1_x", "gyr1_y", "gyr1_z", "acc1_x", "acc1_y", "acc1_z",
+                          "gyr2_x", "gyr2_y", "gyr2_z", "acc2_x", "acc2_y", "acc2_z"};
+  int idx[13];
+  for (int k = 0; k < 13; ++k) {
+    idx[k] = column(wanted[k]);
+    ASSERT_GE(idx[k], 0) << path << ": no column " << wanted[k];
+  }
+
+  OrientationFilter<double> filter_upper(OrientationFilterParams{}, 0.01);
+  OrientationFilter<double> filter_fore(OrientationFilterParams{}, 0.01);
+  auto det = make_detector();
+  double first_capture_t = -1.0;
+  double last_zero_update_t = -1.0;
+  double first_motion_after_capture_t = -1.0;
+  int rows = 0;
+  Vec3 acc_fore_sum = Vec3::Zero();
+  int acc_fore_n = 0;
+  std::vector<double> v(names.size());
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string field;
+    for (size_t i = 0; i < names.size(); ++i) {
+      ASSERT_TRUE(static_cast<bool>(std::getline(ss, field, ','))) << path << ":" << rows + 2;
+      v[i] = std::strtod(field.c_str(), nullptr);
+    }
+    ++rows;
+    const double t = v[idx[0]];
+    const Vec3 gyr1(v[idx[1]], v[idx[2]], v[idx[3]]);
+    const Vec3 acc1(v[idx[4]], v[idx[5]], v[idx[6]]);
+    const Vec3 gyr2(v[idx[7]], v[idx[8]], v[idx[9]]);
+    const Vec3 acc2(v[idx[10]], v[idx[11]], v[idx[12]]);
+    filter_upper.update(gyr1, acc1);
+    filter_fore.update(gyr2, acc2);
+    const Quat q_rel = (filter_upper.orientation().conjugate() * filter_fore.orientation()).normalized();
+    const ZeroPoseStatus s = det->update(gyr1, acc1, gyr2, acc2, q_rel);
+    if (s.event == ZeroPoseEvent::captured && first_capture_t < 0.0) first_capture_t = t;
+    if (s.event != ZeroPoseEvent::none) last_zero_update_t = t;
+    if (first_capture_t >= 0.0 && first_motion_after_capture_t < 0.0 &&
+        (s.check == StillCheck::upper_rotating || s.check == StillCheck::fore_rotating)) {
+      first_motion_after_capture_t = t;
+    }
+    if (t < 44.0) {
+      acc_fore_sum += acc2;
+      ++acc_fore_n;
+    }
+    ASSERT_TRUE(!det->has_zero() || det->zero_pose().r_upper_from_fore.allFinite());
+  }
+  std::printf("rows %d, first capture t=%.2f s, last zero update t=%.2f s, first motion t=%.2f s\n",
+              rows, first_capture_t, last_zero_update_t, first_motion_after_capture_t);
+  EXPECT_EQ(rows, 10000);
+  ASSERT_TRUE(det->has_zero());
+  EXPECT_GE(first_capture_t, 40.99);
+  EXPECT_LT(first_capture_t, 43.0);
+  // Refined while the wearer stays still, fixed from the motion on.
+  EXPECT_GT(last_zero_update_t, 44.0);
+  EXPECT_LT(last_zero_update_t, 45.0);
+  EXPECT_GT(first_motion_after_capture_t, 44.0);
+  EXPECT_LT(first_motion_after_capture_t, 45.0);
+  EXPECT_LT(vector_angle(det->zero_pose().acc_dir_fore, acc_fore_sum / acc_fore_n), 1.0 * kRadPerDeg);
+  EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.5 * kRadPerDeg);
 }
 
 TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {

@@ -17,6 +17,13 @@ double positive_or(double value, double fallback) {
   return (std::isfinite(value) && value > 0.0) ? value : fallback;
 }
 
+uint32_t samples_in(double time_s, double rate_hz, uint32_t max_samples) {
+  const double n = std::round(time_s * rate_hz);
+  if (n >= static_cast<double>(max_samples)) return max_samples;
+  if (n < 1.0) return 1U;
+  return static_cast<uint32_t>(n);
+}
+
 }  // namespace
 
 const char* to_string(StillCheck c) {
@@ -49,6 +56,9 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   params_.hold_time_s = positive_or(params_.hold_time_s, defaults.hold_time_s);
   params_.gyro_still_threshold_rad_s =
       positive_or(params_.gyro_still_threshold_rad_s, defaults.gyro_still_threshold_rad_s);
+  params_.gyro_average_time_s = positive_or(params_.gyro_average_time_s, defaults.gyro_average_time_s);
+  params_.gyro_spike_threshold_rad_s =
+      positive_or(params_.gyro_spike_threshold_rad_s, defaults.gyro_spike_threshold_rad_s);
   params_.acc_deviation_threshold_m_s2 =
       positive_or(params_.acc_deviation_threshold_m_s2, defaults.acc_deviation_threshold_m_s2);
   params_.acc_norm_tolerance_m_s2 =
@@ -57,12 +67,13 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
       params_.rotation_deviation_threshold_rad, defaults.rotation_deviation_threshold_rad);
   params_.rotation_deviation_threshold_rad = std::min(params_.rotation_deviation_threshold_rad, kPi);
 
-  const double hold = std::round(params_.hold_time_s * params_.sample_rate_hz);
   coeffs_.hold_samples =
-      hold >= static_cast<double>(kZeroPoseMaxHoldSamples) ? kZeroPoseMaxHoldSamples
-      : hold < 1.0                                         ? 1U
-                                                           : static_cast<uint32_t>(hold);
+      samples_in(params_.hold_time_s, params_.sample_rate_hz, kZeroPoseMaxHoldSamples);
+  coeffs_.gyro_average_samples =
+      samples_in(params_.gyro_average_time_s, params_.sample_rate_hz, kZeroPoseMaxGyroAverageSamples);
   coeffs_.gyro_threshold_sq = params_.gyro_still_threshold_rad_s * params_.gyro_still_threshold_rad_s;
+  coeffs_.gyro_spike_threshold_sq =
+      params_.gyro_spike_threshold_rad_s * params_.gyro_spike_threshold_rad_s;
   coeffs_.acc_deviation_threshold_sq =
       params_.acc_deviation_threshold_m_s2 * params_.acc_deviation_threshold_m_s2;
   const double acc_min = std::max(0.0, kGravity_m_s2 - params_.acc_norm_tolerance_m_s2);
@@ -82,6 +93,42 @@ void ZeroPoseDetector::clear_run() {
   state_.run_captured = false;
 }
 
+void ZeroPoseDetector::clear_gyro() {
+  state_.gyro_head = 0;
+  state_.gyro_count = 0;
+  state_.gyro_upper_sum_rad_s.setZero();
+  state_.gyro_fore_sum_rad_s.setZero();
+}
+
+void ZeroPoseDetector::push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore) {
+  if (state_.gyro_count >= coeffs_.gyro_average_samples) {
+    const ZeroPoseState::GyroSample& oldest = state_.gyro[state_.gyro_head];
+    state_.gyro_upper_sum_rad_s -= oldest.upper_rad_s;
+    state_.gyro_fore_sum_rad_s -= oldest.fore_rad_s;
+    state_.gyro_head = (state_.gyro_head + 1) % kZeroPoseMaxGyroAverageSamples;
+    --state_.gyro_count;
+  }
+  const uint32_t slot = (state_.gyro_head + state_.gyro_count) % kZeroPoseMaxGyroAverageSamples;
+  state_.gyro[slot].upper_rad_s = gyr_upper;
+  state_.gyro[slot].fore_rad_s = gyr_fore;
+  ++state_.gyro_count;
+  if (slot == 0) {
+    // Once per pass over the ring, re-add the sums from scratch: the running add/subtract error
+    // then stays bounded however long the device runs (amortised O(1)).
+    state_.gyro_upper_sum_rad_s.setZero();
+    state_.gyro_fore_sum_rad_s.setZero();
+    for (uint32_t i = 0; i < state_.gyro_count; ++i) {
+      const ZeroPoseState::GyroSample& g =
+          state_.gyro[(state_.gyro_head + i) % kZeroPoseMaxGyroAverageSamples];
+      state_.gyro_upper_sum_rad_s += g.upper_rad_s;
+      state_.gyro_fore_sum_rad_s += g.fore_rad_s;
+    }
+  } else {
+    state_.gyro_upper_sum_rad_s += gyr_upper;
+    state_.gyro_fore_sum_rad_s += gyr_fore;
+  }
+}
+
 void ZeroPoseDetector::request_rezero() {
   state_.rezero_pending = true;
   clear_run();  // the new zero must come from a still period that starts after the request
@@ -89,6 +136,7 @@ void ZeroPoseDetector::request_rezero() {
 
 void ZeroPoseDetector::reset() {
   clear_run();
+  clear_gyro();
   state_.consecutive_bad_samples = 0;
   state_.has_zero = false;
   state_.rezero_pending = false;
@@ -99,8 +147,16 @@ void ZeroPoseDetector::reset() {
 StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upper,
                                       const Vec3& gyr_fore, const Vec3& acc_fore,
                                       const Eigen::Vector4d& q) const {
-  if (gyr_upper.squaredNorm() > coeffs_.gyro_threshold_sq) return StillCheck::upper_rotating;
-  if (gyr_fore.squaredNorm() > coeffs_.gyro_threshold_sq) return StillCheck::fore_rotating;
+  // The gyro sample is already in the gyro ring (gyro_count >= 1).
+  const double inv_gyro_count = 1.0 / static_cast<double>(state_.gyro_count);
+  if (gyr_upper.squaredNorm() > coeffs_.gyro_spike_threshold_sq ||
+      (state_.gyro_upper_sum_rad_s * inv_gyro_count).squaredNorm() > coeffs_.gyro_threshold_sq) {
+    return StillCheck::upper_rotating;
+  }
+  if (gyr_fore.squaredNorm() > coeffs_.gyro_spike_threshold_sq ||
+      (state_.gyro_fore_sum_rad_s * inv_gyro_count).squaredNorm() > coeffs_.gyro_threshold_sq) {
+    return StillCheck::fore_rotating;
+  }
   const double acc_upper_sq = acc_upper.squaredNorm();
   if (acc_upper_sq < coeffs_.acc_norm_min_sq || acc_upper_sq > coeffs_.acc_norm_max_sq) {
     return StillCheck::upper_acc_norm;
@@ -144,10 +200,24 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
   s.q_wxyz = aligned;
   s.acc_upper_m_s2 = acc_upper;
   s.acc_fore_m_s2 = acc_fore;
-  state_.q_sum += aligned;
-  state_.acc_upper_sum_m_s2 += acc_upper;
-  state_.acc_fore_sum_m_s2 += acc_fore;
   ++state_.window_count;
+  if (slot == 0) {
+    // Bounded rounding however long the run (see push_gyro).
+    state_.q_sum.setZero();
+    state_.acc_upper_sum_m_s2.setZero();
+    state_.acc_fore_sum_m_s2.setZero();
+    for (uint32_t i = 0; i < state_.window_count; ++i) {
+      const ZeroPoseState::StillSample& w =
+          state_.window[(state_.window_head + i) % kZeroPoseMaxHoldSamples];
+      state_.q_sum += w.q_wxyz;
+      state_.acc_upper_sum_m_s2 += w.acc_upper_m_s2;
+      state_.acc_fore_sum_m_s2 += w.acc_fore_m_s2;
+    }
+  } else {
+    state_.q_sum += aligned;
+    state_.acc_upper_sum_m_s2 += acc_upper;
+    state_.acc_fore_sum_m_s2 += acc_fore;
+  }
   if (state_.run_samples < std::numeric_limits<uint32_t>::max()) ++state_.run_samples;
 }
 
@@ -197,11 +267,15 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
     if (state_.consecutive_bad_samples < std::numeric_limits<uint32_t>::max()) {
       ++state_.consecutive_bad_samples;
     }
-    if (state_.consecutive_bad_samples > params_.max_consecutive_bad_samples) clear_run();
+    if (state_.consecutive_bad_samples > params_.max_consecutive_bad_samples) {
+      clear_run();
+      clear_gyro();  // the gap may hide a motion: average afresh
+    }
     return make_status(StillCheck::bad_sample, ZeroPoseEvent::none);
   }
   state_.consecutive_bad_samples = 0;
   q /= q_norm;
+  push_gyro(gyr_upper_rad_s, gyr_fore_rad_s);
 
   const StillCheck check =
       classify(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);

@@ -3,14 +3,16 @@
 // direction (the tracker signs the pronation axis with the forearm's). See docs/angles.md.
 //
 // Per tick: update() with both IMUs' gyro [rad/s] and accel [m/s^2] and the current R(1<-2).
-// A sample is "still" when, for BOTH IMUs, |gyr| <= gyro_still_threshold_rad_s,
+// A sample is "still" when, for BOTH IMUs, the gyro averaged over the last gyro_average_time_s is
+// below gyro_still_threshold_rad_s and no single gyro sample exceeds gyro_spike_threshold_rad_s,
 // | |acc| - g | <= acc_norm_tolerance_m_s2, |acc - mean acc of the window| <= acc_deviation_threshold,
-// and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean. The window holds the
-// most recent still samples of the current still run (at most hold_samples). When the run reaches
-// hold_samples the zero pose is captured (first time, or after request_rezero()); while the same
-// run goes on it is refined to the mean of the latest hold_samples (optional), so a filter that is
-// still settling at the start does not bias the zero. Once the run ends the zero is fixed until the
-// next request_rezero().
+// and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean. (The short gyro
+// average matters on real arms: physiological tremor makes a standing wearer's upper-arm gyro swing by
+// several deg/s per sample around a near-zero mean.) The window holds the most recent still samples
+// of the current still run (at most hold_samples). When the run reaches hold_samples the zero pose is
+// captured (first time, or after request_rezero()); while the same run goes on it is refined to the
+// mean of the latest hold_samples (optional), so a filter that is still settling at the start does not
+// bias the zero. Once the run ends the zero is fixed until the next request_rezero().
 //
 // Fixed-size state (kMaxHoldSamples ring), no heap, no exceptions, O(1) per tick.
 #pragma once
@@ -24,13 +26,22 @@ namespace elbowcal {
 
 /// Ring capacity: the longest hold window [samples] (5.12 s at 100 Hz).
 constexpr uint32_t kZeroPoseMaxHoldSamples = 512;
+/// Ring capacity of the gyro average [samples] (0.64 s at 100 Hz).
+constexpr uint32_t kZeroPoseMaxGyroAverageSamples = 64;
 
 struct ZeroPoseParams {
   double sample_rate_hz = 100.0;  ///< tick rate [Hz], default 100
   double hold_time_s = 1.0;       ///< still time needed for a zero pose [s], default 1.0
-  /// Per-sample |gyr| limit for each IMU [rad/s], default 2 deg/s: above MTw-class bias (0.5 deg/s
-  /// per axis, 0.87 deg/s norm) plus noise (0.1 deg/s per axis), below a slow deliberate motion.
+  /// Limit on |mean gyr| over gyro_average_time_s, each IMU [rad/s], default 2 deg/s: above
+  /// MTw-class bias (0.5 deg/s per axis, 0.87 deg/s norm) plus averaged noise, and above the 0.25 s
+  /// mean of a standing wearer's tremor (at most 1.3 deg/s on the shared real arm recording), below
+  /// a slow deliberate motion.
   double gyro_still_threshold_rad_s = 2.0 * kRadPerDeg;
+  /// Length of the gyro average [s], default 0.25 (clamped to [1, 64] samples).
+  double gyro_average_time_s = 0.25;
+  /// Limit on any single |gyr| sample, each IMU [rad/s], default 20 deg/s: ends a run at the first
+  /// sample of a real motion (tremor on the real recording peaks near 11 deg/s).
+  double gyro_spike_threshold_rad_s = 20.0 * kRadPerDeg;
   /// Per-sample |acc - window mean acc| limit for each IMU [m/s^2], default 0.5: 12 sigma of
   /// 0.03 m/s^2 per-axis noise (6 sigma at twice that), a 2.9 deg tilt; slower relative drifts are
   /// caught by rotation_deviation_threshold_rad.
@@ -52,7 +63,9 @@ struct ZeroPoseParams {
 /// Derived from ZeroPoseParams once, in the constructor.
 struct ZeroPoseCoefficients {
   uint32_t hold_samples = 100;            ///< round(hold_time_s * rate), in [1, kMax] [samples]
+  uint32_t gyro_average_samples = 25;     ///< round(gyro_average_time_s * rate), in [1, kMax] [samples]
   double gyro_threshold_sq = 0.0;         ///< gyro_still_threshold^2 [(rad/s)^2]
+  double gyro_spike_threshold_sq = 0.0;   ///< gyro_spike_threshold^2 [(rad/s)^2]
   double acc_deviation_threshold_sq = 0.0;  ///< [(m/s^2)^2]
   double acc_norm_min_sq = 0.0;           ///< (g - tolerance)^2, 0 if tolerance >= g [(m/s^2)^2]
   double acc_norm_max_sq = 0.0;           ///< (g + tolerance)^2 [(m/s^2)^2]
@@ -63,8 +76,8 @@ struct ZeroPoseCoefficients {
 enum class StillCheck : uint8_t {
   still = 0,
   bad_sample,                  ///< NaN/Inf input or a zero quaternion: skipped
-  upper_rotating,              ///< IMU1 |gyr| above threshold
-  fore_rotating,               ///< IMU2 |gyr| above threshold
+  upper_rotating,              ///< IMU1 mean or single |gyr| above its threshold
+  fore_rotating,               ///< IMU2 mean or single |gyr| above its threshold
   upper_acc_norm,              ///< IMU1 |acc| far from g
   fore_acc_norm,               ///< IMU2 |acc| far from g
   upper_acc_changing,          ///< IMU1 acc moved away from the window mean (restarts the run)
@@ -110,6 +123,15 @@ struct ZeroPoseState {
     Vec3 acc_upper_m_s2 = Vec3::Zero();
     Vec3 acc_fore_m_s2 = Vec3::Zero();
   };
+  struct GyroSample {
+    Vec3 upper_rad_s = Vec3::Zero();
+    Vec3 fore_rad_s = Vec3::Zero();
+  };
+  std::array<GyroSample, kZeroPoseMaxGyroAverageSamples> gyro{};  ///< ring of the latest good gyros
+  uint32_t gyro_head = 0;      ///< index of the oldest gyro sample
+  uint32_t gyro_count = 0;     ///< gyro samples in the ring (never reset by a run restart)
+  Vec3 gyro_upper_sum_rad_s = Vec3::Zero();  ///< sum of the gyro ring, IMU1
+  Vec3 gyro_fore_sum_rad_s = Vec3::Zero();   ///< sum of the gyro ring, IMU2
   std::array<StillSample, kZeroPoseMaxHoldSamples> window{};  ///< ring of the run's latest samples
   uint32_t window_head = 0;    ///< index of the oldest sample in the ring
   uint32_t window_count = 0;   ///< samples in the ring
@@ -160,6 +182,8 @@ class ZeroPoseDetector {
  private:
   StillCheck classify(const Vec3& gyr_upper, const Vec3& acc_upper, const Vec3& gyr_fore,
                       const Vec3& acc_fore, const Eigen::Vector4d& q) const;
+  void push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore);
+  void clear_gyro();
   void clear_run();
   void push_still(const Eigen::Vector4d& q, const Vec3& acc_upper, const Vec3& acc_fore);
   void write_zero();
