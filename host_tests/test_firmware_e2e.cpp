@@ -1,0 +1,302 @@
+// End-to-end tests of the elbowd binary on the simulated board:
+//  - determinism: `elbowd --simulate` writes its raw log and its live angles; `elbow-replay` on the
+//    raw log reproduces the same output, and the same core run in-process on the raw log reproduces
+//    elbowd's full-precision output bit for bit;
+//  - SIGTERM flushes everything; SIGKILL loses at most the last second of the raw log;
+//  - SIGUSR1 re-zeroes; the raw log never overwrites a file; --check-config exit codes.
+#include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "elbowcal/firmware/pairing.hpp"
+#include "elbowcal/recording/output_csv.hpp"
+#include "elbowcal/recording/recording_reader.hpp"
+#include "elbowcal/tracker.hpp"
+
+extern char** environ;
+
+namespace {
+
+using namespace elbowcal;
+
+const std::string kElbowd = std::string(ELBOWCAL_BINARY_DIR) + "/firmware/elbowd";
+const std::string kReplay = std::string(ELBOWCAL_BINARY_DIR) + "/tools/elbow-replay";
+
+bool exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) out.push_back(line);
+  return out;
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> f;
+  std::string cur;
+  for (char c : line) {
+    if (c == ',') {
+      f.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  f.push_back(cur);
+  return f;
+}
+
+struct TempDir {
+  TempDir() {
+    char tmpl[] = "/tmp/elbowd-test-XXXXXX";
+    path = ::mkdtemp(tmpl);
+  }
+  ~TempDir() { std::system(("rm -rf '" + path + "'").c_str()); }
+  std::string operator/(const std::string& name) const { return path + "/" + name; }
+  std::string path;
+};
+
+// Starts argv with stdout/stderr redirected to files; returns the pid.
+pid_t spawn(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+// Waits for pid with a timeout; returns the wait status or -1 (then the child is killed).
+int wait_for(pid_t pid, double timeout_s) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  int status = 0;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) return status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  return -1;
+}
+
+int run(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path,
+        double timeout_s = 120.0) {
+  const pid_t pid = spawn(args, out_path, err_path);
+  if (pid < 0) return -1;
+  const int status = wait_for(pid, timeout_s);
+  return (status >= 0 && WIFEXITED(status)) ? WEXITSTATUS(status) : -1;
+}
+
+// Decimals per output column, as OutputCsvWriter's default precision writes them (-1: shortest; -2: text).
+int default_decimals(const std::string& column) {
+  const recording::OutputPrecision p;
+  if (column == "t") return -1;
+  if (column == "state" || column == "hold" || column == "heading_rating") return -2;
+  if (column.rfind("axis", 0) == 0) return p.axis_decimals;
+  if (column == "quality") return p.quality_decimals;
+  return p.angle_decimals;
+}
+
+// Replays the raw log through the core in this process (as elbow-replay does) and formats the output
+// at full precision.
+std::string replay_in_process(const std::string& raw_path, ArmSide side) {
+  std::string error;
+  auto reader = recording::RecordingReader::open(raw_path, error);
+  EXPECT_TRUE(reader) << error;
+  if (!reader) return "";
+  TrackerParams params;
+  params.sample_rate_hz = firmware::kTickRate_hz;
+  params.side = side;
+  ElbowTracker tracker(params);
+  std::FILE* mem = std::tmpfile();
+  recording::OutputCsvWriter writer(mem, recording::OutputFormat::csv, {-1, -1, -1});
+  writer.write_header();
+  recording::RecordingRow row;
+  while (reader->next(row) == recording::ReadStatus::row) {
+    EXPECT_TRUE(row.sample_finite) << "line " << row.line;
+    recording::OutputRecord rec;
+    rec.tracker = tracker.tick(row.sample);
+    writer.write(rec);
+  }
+  EXPECT_EQ(reader->error(), "");
+  writer.finish();
+  std::rewind(mem);
+  std::string text;
+  char buf[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, mem)) > 0) text.append(buf, n);
+  std::fclose(mem);
+  return text;
+}
+
+TEST(FirmwareE2E, SimulateThenReplayIsBitIdentical) {
+  ASSERT_TRUE(exists(kElbowd)) << kElbowd;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    TempDir dir;
+    const std::string raw = dir / "raw.csv";
+    const std::string live = dir / "live.csv";
+    // Faster than real time; on a loaded host the simulated board may lose samples and ticks (they are
+    // counted), which must not matter: the raw log holds exactly what the tracker consumed.
+    const int rc = run({kElbowd, "--simulate", "--duration", "25", "--speed", "10", "--seed", std::to_string(seed),
+                        "--full-precision", "--raw-log", raw, "--no-realtime"},
+                       live, dir / "elbowd.err");
+    ASSERT_EQ(rc, 0) << read_file(dir / "elbowd.err");
+    const std::vector<std::string> live_lines = lines_of(read_file(live));
+    ASSERT_GT(live_lines.size(), 500u) << read_file(dir / "elbowd.err");
+
+    // 1. The core on the raw log, in this process: bit-identical to elbowd's live output.
+    const std::vector<std::string> mine = lines_of(replay_in_process(raw, ArmSide::right));
+    ASSERT_EQ(mine.size(), live_lines.size());
+    for (std::size_t i = 0; i < mine.size(); ++i) ASSERT_EQ(mine[i], live_lines[i]) << "seed " << seed << " row " << i;
+
+    // 2. The elbow-replay binary on the raw log: every field equals elbowd's value written the way
+    //    the replay writes it (its default precision).
+    if (!exists(kReplay)) {
+      GTEST_SKIP() << "elbow-replay not built (" << kReplay << "); the in-process replay above passed";
+    }
+    const std::string replayed = dir / "replayed.csv";
+    ASSERT_EQ(run({kReplay, raw, "-o", replayed, "--quiet"}, dir / "replay.out", dir / "replay.err"), 0)
+        << read_file(dir / "replay.err");
+    const std::vector<std::string> rep = lines_of(read_file(replayed));
+    ASSERT_EQ(rep.size(), live_lines.size());
+    ASSERT_EQ(rep[0], live_lines[0]);  // same header
+    const std::vector<std::string> columns = split(rep[0]);
+    for (std::size_t i = 1; i < rep.size(); ++i) {
+      const auto a = split(live_lines[i]);
+      const auto b = split(rep[i]);
+      ASSERT_EQ(a.size(), columns.size());
+      ASSERT_EQ(b.size(), columns.size());
+      for (std::size_t c = 0; c < columns.size(); ++c) {
+        const int d = default_decimals(columns[c]);
+        std::string expect = a[c];
+        if (d >= 0 && !a[c].empty()) {
+          expect.clear();
+          recording::append_fixed(expect, std::strtod(a[c].c_str(), nullptr), d);
+        }
+        ASSERT_EQ(b[c], expect) << "seed " << seed << " row " << i << " column " << columns[c];
+      }
+    }
+  }
+}
+
+std::size_t data_rows(const std::string& csv_text) {
+  std::size_t n = 0;
+  for (const auto& l : lines_of(csv_text)) {
+    if (!l.empty() && l[0] != '#' && l[0] != 't') ++n;
+  }
+  return n;
+}
+
+TEST(FirmwareE2E, SigtermFlushesEverything) {
+  TempDir dir;
+  const std::string raw = dir / "raw.csv";
+  const pid_t pid = spawn({kElbowd, "--simulate", "--speed", "10", "--raw-log", raw, "--no-realtime"}, dir / "out.csv",
+                          dir / "err.txt");
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ::kill(pid, SIGTERM);
+  const int status = wait_for(pid, 30);
+  ASSERT_TRUE(status >= 0 && WIFEXITED(status)) << read_file(dir / "err.txt");
+  EXPECT_EQ(WEXITSTATUS(status), 0) << read_file(dir / "err.txt");
+  const std::string log = read_file(raw);
+  const std::size_t rows = data_rows(log);
+  EXPECT_GT(rows, 100u);
+  EXPECT_EQ(rows, data_rows(read_file(dir / "out.csv")));  // every output row has its raw row
+  ASSERT_FALSE(log.empty());
+  EXPECT_EQ(log.back(), '\n');  // the last row is complete
+}
+
+TEST(FirmwareE2E, SigkillLosesAtMostTheLastSecond) {
+  for (int trial = 0; trial < 2; ++trial) {
+    TempDir dir;
+    const std::string raw = dir / "raw.csv";
+    // Real time, so that "one second" is the wall-clock second a kill can cost.
+    const pid_t pid = spawn({kElbowd, "--simulate", "--speed", "1", "--raw-log", raw, "--no-realtime"},
+                            dir / "out.csv", dir / "err.txt");
+    ASSERT_GT(pid, 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(2600 + 300 * trial));
+    ::kill(pid, SIGKILL);
+    wait_for(pid, 10);
+    const std::size_t out_rows = data_rows(read_file(dir / "out.csv"));
+    const std::size_t raw_rows = data_rows(read_file(raw));
+    EXPECT_GT(out_rows, 150u) << read_file(dir / "err.txt");
+    EXPECT_GE(raw_rows + 100, out_rows) << "more than 1 s (100 rows) lost";
+    // What is in the file is readable up to the last complete line.
+    std::string error;
+    auto reader = recording::RecordingReader::open(raw, error);
+    ASSERT_TRUE(reader) << error;
+  }
+}
+
+TEST(FirmwareE2E, Sigusr1ReZeroes) {
+  TempDir dir;
+  const pid_t pid = spawn({kElbowd, "--simulate", "--speed", "10", "--stdout", "none", "--no-realtime"},
+                          dir / "out.txt", dir / "err.txt");
+  ASSERT_GT(pid, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  ::kill(pid, SIGUSR1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(pid, SIGINT);
+  const int status = wait_for(pid, 30);
+  ASSERT_TRUE(status >= 0 && WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+  const std::string err = read_file(dir / "err.txt");
+  EXPECT_NE(err.find("SIGUSR1: re-zero requested"), std::string::npos) << err;
+  EXPECT_NE(err.find("re-zeros 1"), std::string::npos) << err;
+}
+
+TEST(FirmwareE2E, RawLogNeverOverwrites) {
+  TempDir dir;
+  const std::string raw = dir / "raw.csv";
+  { std::ofstream(raw) << "precious\n"; }
+  const int rc = run({kElbowd, "--simulate", "--duration", "1", "--speed", "10", "--raw-log", raw, "--no-realtime"},
+                     dir / "out.txt", dir / "err.txt");
+  EXPECT_EQ(rc, 1);
+  EXPECT_EQ(read_file(raw), "precious\n");
+  EXPECT_NE(read_file(dir / "err.txt").find(raw), std::string::npos);
+}
+
+TEST(FirmwareE2E, CheckConfigExitCodes) {
+  TempDir dir;
+  EXPECT_EQ(run({kElbowd, "--check-config", std::string(ELBOWCAL_SOURCE_DIR) + "/firmware/deploy/elbowd.toml"},
+                dir / "o", dir / "e"),
+            0)
+      << read_file(dir / "e");
+  { std::ofstream(dir / "bad.toml") << "[bus]\ntype = \"i2c\"\nspeed = 1\n"; }
+  EXPECT_EQ(run({kElbowd, "--check-config", dir / "bad.toml"}, dir / "o", dir / "e"), 1);
+  EXPECT_NE(read_file(dir / "e").find("bad.toml:3:1: unknown key 'speed' in [bus]"), std::string::npos)
+      << read_file(dir / "e");
+  EXPECT_EQ(run({kElbowd, "--bogus"}, dir / "o", dir / "e"), 2);
+}
+
+}  // namespace
