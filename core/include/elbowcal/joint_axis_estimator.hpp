@@ -1,0 +1,837 @@
+// JointAxisEstimator: finds the elbow's flexion axis (fixed in IMU1, upper arm) and pronation axis
+// (fixed in IMU2, forearm) from ordinary motion, one optimisation step per 100 Hz tick on a window of
+// the last kWindow samples. Derivation, step control and figures: docs/axis-estimator.md.
+//
+// Cost (Mueller, Schauer, Seel): relative rate in IMU1 coordinates w_r = -w1 + R w2, R = R(1<-2) =
+// R1^T R2; for a 2-DoF joint w_r lies in the plane of a and R b, so the residual is its component
+// along the plane normal, e = w_r . (a x R b) / |a x R b|, and J(a, b) = sum_k e_k^2.
+// With N = a^T M b (M = -[w_r]x R, precomputed at push time) and s = a^T R b the residual is
+// e = N / sqrt(1 - s^2); a Gauss-Newton step only needs e^2 = N^2 w, J^T e = w N g and
+// J^T J = w g g^T with w = 1 / (1 - s^2) and g = dN + (N s w) ds, so a step takes no square root.
+//
+// No heap, no exceptions, no I/O after construction; the window is fixed-size storage inside the
+// object (about 80 * kWindow bytes).
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "elbowcal/tracker_types.hpp"
+#include "elbowcal/types.hpp"
+
+namespace elbowcal {
+
+/// How step() moves the estimate.
+enum class AxisMethod : uint8_t {
+  levenberg_marquardt,  ///< damped Gauss-Newton, a step is kept only if it lowers the window cost
+  gradient_descent,     ///< the seed's plain fixed-step gradient descent (for comparison only)
+};
+const char* to_string(AxisMethod m);
+
+/// Tuning of the estimator. Units in the names; defaults are the values used on 100 Hz data.
+struct JointAxisEstimatorParams {
+  AxisMethod method = AxisMethod::levenberg_marquardt;  ///< step rule; default LM
+  /// Samples in the window before the first step [samples]; default 100 (1 s at 100 Hz).
+  int min_samples = 100;
+  /// |w_r| below this counts as a still sample [rad/s]; default 0.1 (5.7 deg/s).
+  double rest_rate_rad_s = 0.1;
+  /// This many newest samples all still: freeze (at_rest) [samples]; default 25 (0.25 s).
+  int rest_hold_samples = 25;
+  /// Fewer moving samples than this in the window: at_rest [samples]; default 50.
+  int min_moving_samples = 50;
+  /// Excitation gate: RMS relative rate orthogonal to the dominant rotation direction, required in
+  /// both the IMU1 and the IMU2 frame (one DoF only gives ~0 in both) [rad/s]; default 0.15.
+  double min_minor_rate_rad_s = 0.15;
+  /// Information gate, only once converged (it protects a converged estimate from a window whose
+  /// motion no longer determines an axis): the information rate of an axis is
+  /// 1 / sqrt(n * trace of its 2x2 block of (J^T J)^-1), the RMS residual one radian of that axis's
+  /// error would cause [rad/s]. A step needs both rates above max(min_information_rate_rad_s,
+  /// information_hold_fraction * reference), the reference being the rate when convergence was
+  /// declared, raised by larger rates and relaxed over information_reference_steps.
+  double min_information_rate_rad_s = 0.03;  ///< absolute floor [rad/s]; default 0.03
+  double information_hold_fraction = 0.3;    ///< relative floor [1]; default 0.3
+  int information_reference_steps = 3000;    ///< relaxation of the reference [steps]; default 3000
+  /// |a x R b| below this is treated as degenerate: the residual's denominator is clamped there and
+  /// the sample is counted as degenerate [1]; default 0.05 (a and R b within 2.9 deg).
+  double degenerate_sin_min = 0.05;
+  /// More degenerate samples than this fraction of the window: hold (degenerate_axes) [1]; 0.5.
+  double degenerate_fraction_max = 0.5;
+  /// Starting pairs tried at start-up and on a restart (axes e_x, e_y, e_z combined) [1..9]; 9.
+  int num_starts = 9;
+  /// Steps given to every start before the lowest-cost one is kept [steps]; default 12.
+  int search_steps = 12;
+  /// Restart the multi-start search when not converged after this many steps [steps]; 1500.
+  int restart_after_steps = 1500;
+  /// Restart the search after this many consecutive degenerate holds [ticks]; default 200.
+  int restart_after_degenerate_ticks = 200;
+  double lm_lambda_initial = 1e-2;  ///< initial LM damping, relative to diag(J^T J) [1]
+  double lm_lambda_min = 1e-9;      ///< floor of the damping [1]
+  double lm_lambda_max = 1e6;       ///< ceiling of the damping [1]
+  double lm_lambda_down = 0.3;      ///< damping factor after an accepted step [1]
+  double lm_lambda_up = 8.0;        ///< damping factor after a rejected step [1]
+  /// Largest tangent-space step per axis and tick [rad]; default 0.5.
+  double max_step_rad = 0.5;
+  /// Gradient descent only: step = -gd_step_size_s2 * grad(J / n) [s^2]; default 0.05.
+  double gd_step_size_s2 = 0.05;
+  /// converged(): both formal axis std-devs below this [deg]; default 0.5.
+  double converged_std_deg = 0.5;
+  /// converged(): the accepted step moved each axis by less than this [deg]; default 0.1.
+  double converged_step_deg = 0.1;
+  /// converged(): RMS residual / RMS |w_r| below this (does the data fit a 2-DoF joint?) [1]; 0.2.
+  double converged_residual_ratio_max = 0.2;
+  /// converged(): the three conditions above held for this many consecutive steps [steps]; 50.
+  int converged_hold_steps = 50;
+};
+
+/// Outcome of one step().
+struct AxisStepReport {
+  bool updated = false;                 ///< the estimate moved on this tick
+  HoldReason hold = HoldReason::none;   ///< why not, when !updated (none when updated)
+  double cost_per_sample = 0.0;         ///< J / n at the current estimate [rad^2/s^2] (0 if no pass)
+  int hypothesis = -1;                  ///< index of the start that was stepped (-1: none)
+};
+
+/// Result of evaluating the cost and its derivatives at (a, b); tangent coordinates are in the bases
+/// returned in flexion_tangent / pronation_tangent (columns), parameters ordered (a1, a2, b1, b2).
+struct AxisCostEvaluation {
+  double cost = 0.0;                                ///< J = sum e^2 [rad^2/s^2]
+  Eigen::Vector4d gradient = Eigen::Vector4d::Zero();   ///< dJ / d(tangent) [rad^2/s^2 / rad]
+  Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();  ///< sum J_k^T J_k [rad^2/s^2 / rad^2]
+  Eigen::Matrix<double, 3, 2> flexion_tangent = Eigen::Matrix<double, 3, 2>::Zero();
+  Eigen::Matrix<double, 3, 2> pronation_tangent = Eigen::Matrix<double, 3, 2>::Zero();
+  int samples = 0;             ///< samples in the window
+  int degenerate_samples = 0;  ///< samples with |a x R b| < degenerate_sin_min
+};
+
+namespace axis_detail {
+
+/// Orthonormal tangent basis (t1, t2) of the unit sphere at unit v: t1 = v x e_i / |.| with e_i the
+/// coordinate axis least aligned with v (|v_i| smallest), t2 = v x t1. Defined everywhere.
+Eigen::Matrix<double, 3, 2> tangent_basis(const Vec3& v);
+/// Move on the sphere: normalise(v + T u). No chart, no pole.
+Vec3 retract(const Vec3& v, const Eigen::Matrix<double, 3, 2>& tangent, const Eigen::Vector2d& u);
+/// Starting pair number i (0..8): combinations of e_x, e_y, e_z, most distinct first.
+void start_pair(int i, Vec3& flexion, Vec3& pronation);
+/// Angle between unit vectors regardless of sign [rad] (the cost cannot tell a from -a).
+double axis_angle_rad(const Vec3& u, const Vec3& v);
+/// |u x v| for unit vectors: the sine of the angle, ~ the angle [rad] for small moves (no trig, so
+/// decisions based on it are bit-identical across hosts).
+inline double axis_sine(const Vec3& u, const Vec3& v) { return u.cross(v).norm(); }
+/// Largest eigenvalue-free excitation figure of a 3x3 second-moment matrix S (sum of w w^T over n):
+/// sqrt of (sum of the two smaller eigenvalues), approximated without trigonometry as
+/// sqrt(c2 / tr), c2 = (tr^2 - |S|_F^2) / 2 the second invariant [rad/s].
+double minor_rate_rad_s(const Eigen::Matrix3d& second_moment_per_sample);
+
+/// Sums of one pass over the window (see JointAxisEstimator::pass).
+struct PassSums {
+  double cost = 0.0;          ///< sum e^2 at the evaluation point
+  double cost_other = 0.0;    ///< sum e^2 at the second point (cost only)
+  Eigen::Vector4d half_gradient = Eigen::Vector4d::Zero();  ///< sum J_k^T e_k
+  Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();   ///< sum J_k^T J_k
+  int degenerate = 0;         ///< samples clamped at the evaluation point
+};
+
+/// Quantisation of rates for the exact (integer) excitation sums: 2^-14 rad/s per count.
+constexpr double kRateCountsPerRadS = 16384.0;
+constexpr double kRateClampRadS = 100.0;  ///< rates are clamped to +-100 rad/s before quantising
+
+}  // namespace axis_detail
+
+template <int kWindow>
+class JointAxisEstimator {
+  static_assert(kWindow >= 16, "window too short to estimate 4 parameters");
+
+ public:
+  using Params = JointAxisEstimatorParams;
+  using StepReport = AxisStepReport;
+  static constexpr int kWindowSamples = kWindow;
+  static constexpr int kMaxStarts = 9;
+
+  explicit JointAxisEstimator(const Params& params = {}) : params_(sanitised(params)) { reset(); }
+
+  /// Forget the window and the estimate; the next motion starts a new multi-start search.
+  void reset() {
+    for (auto& column : columns_) column.fill(0.0f);
+    rate_counts_upper_.fill({0, 0, 0});
+    rate_counts_fore_.fill({0, 0, 0});
+    moving_.fill(0);
+    state_ = State{};
+    start_search(false);
+  }
+
+  /// Keep the window but restart the optimisation from one given pair (no multi-start search).
+  void start_from(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess) {
+    const Vec3 a = safe_unit(flexion_axis_guess, Vec3::UnitX());
+    const Vec3 b = safe_unit(pronation_axis_guess, Vec3::UnitY());
+    state_.num_hypotheses = 1;
+    state_.searching = false;
+    init_hypothesis(state_.hypotheses[0], a, b);
+    state_.best = 0;
+    state_.has_estimate = true;
+    state_.flexion_axis = a;
+    state_.pronation_axis = b;
+    clear_convergence();
+  }
+
+  /// Add one sample: gyro rates in each sensor's frame [rad/s], orientations sensor-to-earth.
+  /// A non-finite or zero-norm input is rejected (counted) and never enters the window.
+  void push(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_rad_s, const Quat& q_upper,
+            const Quat& q_fore) {
+    const double nu = q_upper.squaredNorm();
+    const double nf = q_fore.squaredNorm();
+    if (!gyr_upper_rad_s.allFinite() || !gyr_fore_rad_s.allFinite() || !q_upper.coeffs().allFinite() ||
+        !q_fore.coeffs().allFinite() || !(nu > 0.25 && nu < 4.0) || !(nf > 0.25 && nf < 4.0)) {
+      ++state_.rejected_samples;
+      state_.last_push_rejected = true;
+      return;
+    }
+    state_.last_push_rejected = false;
+    const Mat3 r1 = q_upper.normalized().toRotationMatrix();
+    const Mat3 r2 = q_fore.normalized().toRotationMatrix();
+    const Mat3 r = r1.transpose() * r2;  // R(1<-2)
+    const Vec3 w_rel_upper = -gyr_upper_rad_s + r * gyr_fore_rad_s;
+    const Vec3 w_rel_fore = r.transpose() * w_rel_upper;
+    // M = -[w_r]x R = [w1]x R - R [w2]x, so that N = a^T M b = w_r . (a x R b).
+    Mat3 m;
+    for (int j = 0; j < 3; ++j) m.col(j) = -w_rel_upper.cross(Vec3(r.col(j)));
+
+    const int slot = state_.head;
+    if (state_.count == kWindow) remove_excitation(slot);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        columns_[3 * i + j][slot] = static_cast<float>(m(i, j));
+        columns_[9 + 3 * i + j][slot] = static_cast<float>(r(i, j));
+      }
+    }
+    add_excitation(slot, w_rel_upper, w_rel_fore);
+    state_.head = (slot + 1) % kWindow;
+    if (state_.count < kWindow) ++state_.count;
+    if (moving_[slot] != 0) {
+      state_.still_run = 0;
+    } else if (state_.still_run < kWindow) {
+      ++state_.still_run;
+    }
+  }
+
+  /// Exactly one optimisation step on the window (or a hold, with the reason).
+  StepReport step() {
+    StepReport report;
+    if (state_.last_push_rejected) return hold(report, HoldReason::bad_sample);
+    if (state_.count < params_.min_samples) return hold(report, HoldReason::window_filling);
+    if (state_.still_run >= params_.rest_hold_samples || state_.moving_count < params_.min_moving_samples) {
+      return hold(report, HoldReason::at_rest);
+    }
+    update_excitation();
+    if (state_.minor_rate_upper_rad_s < params_.min_minor_rate_rad_s ||
+        state_.minor_rate_fore_rad_s < params_.min_minor_rate_rad_s) {
+      return hold(report, HoldReason::low_excitation);
+    }
+
+    int index = state_.best;
+    if (state_.searching) {
+      index = state_.round_robin;
+      state_.round_robin = (state_.round_robin + 1) % state_.num_hypotheses;
+    }
+    Hypothesis& h = state_.hypotheses[index];
+    report.hypothesis = index;
+    const bool gd = params_.method == AxisMethod::gradient_descent;
+    const bool candidate = h.has_candidate && !gd;
+    const Vec3 eval_a = candidate ? h.candidate_flexion : h.flexion;
+    const Vec3 eval_b = candidate ? h.candidate_pronation : h.pronation;
+    const auto ta = axis_detail::tangent_basis(eval_a);
+    const auto tb = axis_detail::tangent_basis(eval_b);
+    const axis_detail::PassSums sums = pass(eval_a, ta, eval_b, tb, candidate, h.flexion, h.pronation);
+    const double n = static_cast<double>(state_.count);
+    ++h.steps;
+    ++state_.steps_total;
+
+    const bool degenerate = static_cast<double>(sums.degenerate) > params_.degenerate_fraction_max * n;
+    if (degenerate && !candidate) {
+      h.cost = sums.cost;
+      h.has_system = false;
+      h.degenerate = true;
+      finish_search_if_done();
+      if (++state_.degenerate_ticks >= params_.restart_after_degenerate_ticks) start_search(true);
+      report.cost_per_sample = sums.cost / n;
+      return hold(report, HoldReason::degenerate_axes);
+    }
+    state_.degenerate_ticks = 0;
+    information_rates(sums.gauss_newton, n, state_.information_flexion_rad_s, state_.information_pronation_rad_s);
+    const bool informed = !state_.converged || information_sufficient();
+
+    HoldReason reason = HoldReason::none;
+    double moved_rad = 0.0;
+    if (candidate) {
+      if (!degenerate && informed && sums.cost <= sums.cost_other) {
+        moved_rad = std::max(axis_detail::axis_sine(h.flexion, eval_a), axis_detail::axis_sine(h.pronation, eval_b));
+        h.flexion = eval_a;
+        h.pronation = eval_b;
+        store_system(h, sums, ta, tb);
+        h.lambda = std::max(h.lambda * params_.lm_lambda_down, params_.lm_lambda_min);
+        report.updated = true;
+      } else {
+        // Rejected: keep the accepted pair, damp harder and re-linearise there on the next tick.
+        h.cost = sums.cost_other;
+        h.lambda = std::min(h.lambda * params_.lm_lambda_up, params_.lm_lambda_max);
+        h.has_candidate = false;
+        h.has_system = false;
+        h.relinearise = true;
+        reason = degenerate ? HoldReason::degenerate_axes
+                            : (informed ? HoldReason::step_rejected : HoldReason::low_excitation);
+      }
+    } else {
+      // Fresh linearisation at the accepted pair: the first one of a start counts as an update
+      // (the estimate and its quality now exist), the one after a rejection does not.
+      store_system(h, sums, ta, tb);
+      if (!informed && !gd) {
+        reason = HoldReason::low_excitation;
+        h.relinearise = true;
+      } else if (h.relinearise && !gd) {
+        reason = HoldReason::step_rejected;
+        h.relinearise = false;
+      } else {
+        report.updated = true;
+        h.relinearise = false;
+      }
+    }
+
+    if (h.has_system && !informed && !gd) {
+      // Not enough information at the accepted pair: keep it, re-linearise next tick.
+      h.has_system = false;
+    } else if (h.has_system) {
+      if (gd) {
+        moved_rad = gradient_step(h, n);
+        report.updated = true;
+        reason = HoldReason::none;
+      } else {
+        propose(h);
+      }
+    }
+    report.cost_per_sample = h.cost / n;
+    finish_search_if_done();
+    publish(index, moved_rad, report.updated);
+    if (report.updated) return report;
+    return hold(report, reason);
+  }
+
+  /// Unit flexion axis in IMU1 coordinates (sign arbitrary). e_x before the first estimate.
+  const Vec3& flexion_axis() const { return state_.flexion_axis; }
+  /// Unit pronation axis in IMU2 coordinates (sign arbitrary). e_y before the first estimate.
+  const Vec3& pronation_axis() const { return state_.pronation_axis; }
+  /// An estimate exists (at least one optimisation step was taken).
+  bool has_estimate() const { return state_.has_estimate; }
+  /// Converged: see JointAxisEstimatorParams::converged_* and docs/axis-estimator.md.
+  bool converged() const { return state_.converged; }
+  /// Multi-start search still running (the estimate is the best start so far).
+  bool searching() const { return state_.searching; }
+  /// RMS residual at the estimate [rad/s].
+  double rms_residual_rad_s() const { return state_.rms_residual_rad_s; }
+  /// RMS residual / RMS |w_r|: 0 for a perfect 2-DoF joint [1].
+  double residual_ratio() const { return state_.residual_ratio; }
+  /// Formal 1-sigma angular uncertainty of each axis from sigma^2 (J^T J)^-1 [deg].
+  double flexion_axis_std_deg() const { return state_.flexion_std_deg; }
+  double pronation_axis_std_deg() const { return state_.pronation_std_deg; }
+  /// Excitation figures of the window (see min_minor_rate_rad_s) [rad/s].
+  double minor_rate_upper_rad_s() const { return state_.minor_rate_upper_rad_s; }
+  double minor_rate_fore_rad_s() const { return state_.minor_rate_fore_rad_s; }
+  /// Information rates at the last evaluated pair (see min_information_rate_rad_s) [rad/s].
+  double information_flexion_rad_s() const { return state_.information_flexion_rad_s; }
+  double information_pronation_rad_s() const { return state_.information_pronation_rad_s; }
+  int window_samples() const { return state_.count; }
+  uint64_t rejected_samples() const { return state_.rejected_samples; }
+  uint64_t steps_total() const { return state_.steps_total; }
+  uint64_t restarts() const { return state_.restarts; }
+  HoldReason last_hold() const { return state_.last_hold; }
+  const Params& params() const { return params_; }
+
+  /// Cost, gradient and Gauss-Newton matrix of the current window at (a, b), through the same pass
+  /// as step(). For tests and tools; no heap, but not meant for the tick path.
+  AxisCostEvaluation evaluate(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess) const {
+    AxisCostEvaluation out;
+    const Vec3 a = safe_unit(flexion_axis_guess, Vec3::UnitX());
+    const Vec3 b = safe_unit(pronation_axis_guess, Vec3::UnitY());
+    out.flexion_tangent = axis_detail::tangent_basis(a);
+    out.pronation_tangent = axis_detail::tangent_basis(b);
+    const auto sums = pass(a, out.flexion_tangent, b, out.pronation_tangent, false, a, b);
+    out.cost = sums.cost;
+    out.gradient = 2.0 * sums.half_gradient;
+    out.gauss_newton = sums.gauss_newton;
+    out.samples = state_.count;
+    out.degenerate_samples = sums.degenerate;
+    return out;
+  }
+
+ private:
+  static constexpr int kLanes = 4;
+  static constexpr int kPadded = (kWindow + kLanes - 1) / kLanes * kLanes;
+  using Lanes = Eigen::Array<float, kLanes, 1>;
+  using Tangent = Eigen::Matrix<double, 3, 2>;
+  using Rates = std::array<int32_t, 3>;
+
+  struct Hypothesis {
+    Vec3 flexion = Vec3::UnitX();
+    Vec3 pronation = Vec3::UnitY();
+    Vec3 candidate_flexion = Vec3::UnitX();
+    Vec3 candidate_pronation = Vec3::UnitY();
+    bool has_candidate = false;
+    bool has_system = false;
+    bool degenerate = false;   // most samples degenerate at the accepted pair
+    bool relinearise = false;  // the last candidate was rejected
+    double cost = 0.0;  // J at the accepted pair on the latest window it was evaluated on
+    double lambda = 1e-2;
+    Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d half_gradient = Eigen::Vector4d::Zero();
+    Tangent flexion_tangent = Tangent::Zero();
+    Tangent pronation_tangent = Tangent::Zero();
+    int steps = 0;
+  };
+
+  struct State {
+    int head = 0;
+    int count = 0;
+    int still_run = 0;
+    int moving_count = 0;
+    bool last_push_rejected = false;
+    uint64_t rejected_samples = 0;
+    uint64_t steps_total = 0;
+    uint64_t restarts = 0;
+    // Exact integer second moments of the quantised relative rate in each frame (xx xy xz yy yz zz).
+    std::array<int64_t, 6> moment_upper{};
+    std::array<int64_t, 6> moment_fore{};
+    double minor_rate_upper_rad_s = 0.0;
+    double minor_rate_fore_rad_s = 0.0;
+    double mean_square_rate = 0.0;  // window mean of |w_r|^2 [rad^2/s^2]
+    double information_flexion_rad_s = 0.0;
+    double information_pronation_rad_s = 0.0;
+    double information_reference_flexion = 0.0;
+    double information_reference_pronation = 0.0;
+    std::array<Hypothesis, kMaxStarts> hypotheses{};
+    int num_hypotheses = 1;
+    int round_robin = 0;
+    int best = 0;
+    bool searching = true;
+    int degenerate_ticks = 0;
+    int steps_since_search = 0;
+    bool has_estimate = false;
+    Vec3 flexion_axis = Vec3::UnitX();
+    Vec3 pronation_axis = Vec3::UnitY();
+    double rms_residual_rad_s = 0.0;
+    double residual_ratio = 1.0;
+    double flexion_std_deg = 180.0;
+    double pronation_std_deg = 180.0;
+    int converged_run = 0;
+    bool converged = false;
+    HoldReason last_hold = HoldReason::window_filling;
+  };
+
+  static Params sanitised(Params p) {
+    if (p.num_starts < 1) p.num_starts = 1;
+    if (p.num_starts > kMaxStarts) p.num_starts = kMaxStarts;
+    if (p.min_samples < 16) p.min_samples = 16;
+    if (p.min_samples > kWindow) p.min_samples = kWindow;
+    if (p.search_steps < 1) p.search_steps = 1;
+    if (!(p.degenerate_sin_min > 1e-6)) p.degenerate_sin_min = 1e-6;
+    return p;
+  }
+
+  static Vec3 safe_unit(const Vec3& v, const Vec3& fallback) {
+    const double n = v.norm();
+    if (!(n > 1e-9) || !std::isfinite(n)) return fallback;
+    return v / n;
+  }
+
+  StepReport hold(StepReport& r, HoldReason why) {
+    r.updated = false;
+    r.hold = why;
+    state_.last_hold = why;
+    return r;
+  }
+
+  void init_hypothesis(Hypothesis& h, const Vec3& a, const Vec3& b) const {
+    h = Hypothesis{};
+    h.flexion = a;
+    h.pronation = b;
+    h.lambda = params_.lm_lambda_initial;
+  }
+
+  void clear_convergence() {
+    state_.converged = false;
+    state_.converged_run = 0;
+    state_.steps_since_search = 0;
+  }
+
+  // Multi-start: the standard pairs; on a restart the current estimate is kept as start 0.
+  void start_search(bool keep_current) {
+    const int n = params_.num_starts;
+    int first = 0;
+    if (keep_current && state_.has_estimate) {
+      init_hypothesis(state_.hypotheses[0], state_.flexion_axis, state_.pronation_axis);
+      first = 1;
+      ++state_.restarts;
+    }
+    for (int i = first; i < n; ++i) {
+      Vec3 a;
+      Vec3 b;
+      axis_detail::start_pair(i - first, a, b);
+      init_hypothesis(state_.hypotheses[i], a, b);
+    }
+    state_.num_hypotheses = n;
+    state_.round_robin = 0;
+    state_.best = 0;
+    state_.searching = n > 1;
+    state_.degenerate_ticks = 0;
+    clear_convergence();
+  }
+
+  void finish_search_if_done() {
+    if (!state_.searching) return;
+    for (int i = 0; i < state_.num_hypotheses; ++i) {
+      if (state_.hypotheses[i].steps < params_.search_steps) return;
+    }
+    state_.searching = false;
+    state_.steps_since_search = 0;
+  }
+
+  void remove_excitation(int slot) {
+    accumulate_moments(state_.moment_upper, rate_counts_upper_[slot], -1);
+    accumulate_moments(state_.moment_fore, rate_counts_fore_[slot], -1);
+    state_.moving_count -= moving_[slot];
+  }
+
+  void add_excitation(int slot, const Vec3& w_upper, const Vec3& w_fore) {
+    rate_counts_upper_[slot] = quantise(w_upper);
+    rate_counts_fore_[slot] = quantise(w_fore);
+    accumulate_moments(state_.moment_upper, rate_counts_upper_[slot], +1);
+    accumulate_moments(state_.moment_fore, rate_counts_fore_[slot], +1);
+    moving_[slot] = w_upper.squaredNorm() >= params_.rest_rate_rad_s * params_.rest_rate_rad_s ? 1 : 0;
+    state_.moving_count += moving_[slot];
+  }
+
+  static Rates quantise(const Vec3& w) {
+    Rates q{};
+    for (int i = 0; i < 3; ++i) {
+      const double c = std::clamp(w[i], -axis_detail::kRateClampRadS, axis_detail::kRateClampRadS);
+      q[i] = static_cast<int32_t>(std::lround(c * axis_detail::kRateCountsPerRadS));
+    }
+    return q;
+  }
+
+  static void accumulate_moments(std::array<int64_t, 6>& s, const Rates& q, int64_t sign) {
+    const int64_t x = q[0];
+    const int64_t y = q[1];
+    const int64_t z = q[2];
+    s[0] += sign * x * x;
+    s[1] += sign * x * y;
+    s[2] += sign * x * z;
+    s[3] += sign * y * y;
+    s[4] += sign * y * z;
+    s[5] += sign * z * z;
+  }
+
+  static Eigen::Matrix3d moment_matrix(const std::array<int64_t, 6>& s, int count) {
+    const double scale =
+        1.0 / (axis_detail::kRateCountsPerRadS * axis_detail::kRateCountsPerRadS * static_cast<double>(count));
+    Eigen::Matrix3d m;
+    m << static_cast<double>(s[0]), static_cast<double>(s[1]), static_cast<double>(s[2]),
+        static_cast<double>(s[1]), static_cast<double>(s[3]), static_cast<double>(s[4]),
+        static_cast<double>(s[2]), static_cast<double>(s[4]), static_cast<double>(s[5]);
+    return m * scale;
+  }
+
+  void update_excitation() {
+    const Eigen::Matrix3d su = moment_matrix(state_.moment_upper, state_.count);
+    const Eigen::Matrix3d sf = moment_matrix(state_.moment_fore, state_.count);
+    state_.minor_rate_upper_rad_s = axis_detail::minor_rate_rad_s(su);
+    state_.minor_rate_fore_rad_s = axis_detail::minor_rate_rad_s(sf);
+    state_.mean_square_rate = su.trace();
+  }
+
+  // One pass over the window: cost, J^T e and J^T J at (a, b) in the tangent bases ta, tb; with
+  // other_too also the cost at (a_other, b_other). Float per-sample arithmetic in kLanes lanes,
+  // double sums; the slot order is fixed, so the result is deterministic. Empty slots are zero
+  // and contribute nothing.
+  axis_detail::PassSums pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
+                             bool other_too, const Vec3& a_other, const Vec3& b_other) const {
+    const auto f = [](double x) { return static_cast<float>(x); };
+    const float a0 = f(a[0]), a1 = f(a[1]), a2 = f(a[2]);
+    const float b0 = f(b[0]), b1 = f(b[1]), b2 = f(b[2]);
+    const float p0 = f(ta(0, 0)), p1 = f(ta(1, 0)), p2 = f(ta(2, 0));  // flexion tangent 1
+    const float q0 = f(ta(0, 1)), q1 = f(ta(1, 1)), q2 = f(ta(2, 1));  // flexion tangent 2
+    const float c0 = f(tb(0, 0)), c1 = f(tb(1, 0)), c2 = f(tb(2, 0));  // pronation tangent 1
+    const float e0 = f(tb(0, 1)), e1 = f(tb(1, 1)), e2 = f(tb(2, 1));  // pronation tangent 2
+    const float oa0 = f(a_other[0]), oa1 = f(a_other[1]), oa2 = f(a_other[2]);
+    const float ob0 = f(b_other[0]), ob1 = f(b_other[1]), ob2 = f(b_other[2]);
+    const float eps = f(params_.degenerate_sin_min * params_.degenerate_sin_min);
+    const Lanes one = Lanes::Constant(1.0f);
+    const Lanes zero = Lanes::Zero();
+    const Lanes eps_l = Lanes::Constant(eps);
+
+    // 16 sums per lane: cost, cost_other, degenerate, half gradient (4), J^T J upper triangle (10).
+    std::array<Eigen::Array<double, kLanes, 1>, 17> acc;
+    for (auto& x : acc) x.setZero();
+
+    for (int k = 0; k < kPadded; k += kLanes) {
+      const auto load = [&](int c) { return Eigen::Map<const Lanes>(&columns_[c][k]); };
+      const Lanes m00 = load(0), m01 = load(1), m02 = load(2);
+      const Lanes m10 = load(3), m11 = load(4), m12 = load(5);
+      const Lanes m20 = load(6), m21 = load(7), m22 = load(8);
+      const Lanes r00 = load(9), r01 = load(10), r02 = load(11);
+      const Lanes r10 = load(12), r11 = load(13), r12 = load(14);
+      const Lanes r20 = load(15), r21 = load(16), r22 = load(17);
+      // u = M b, w = M^T a, v = R b, z = R^T a
+      const Lanes u0 = m00 * b0 + m01 * b1 + m02 * b2;
+      const Lanes u1 = m10 * b0 + m11 * b1 + m12 * b2;
+      const Lanes u2 = m20 * b0 + m21 * b1 + m22 * b2;
+      const Lanes w0 = m00 * a0 + m10 * a1 + m20 * a2;
+      const Lanes w1 = m01 * a0 + m11 * a1 + m21 * a2;
+      const Lanes w2 = m02 * a0 + m12 * a1 + m22 * a2;
+      const Lanes v0 = r00 * b0 + r01 * b1 + r02 * b2;
+      const Lanes v1 = r10 * b0 + r11 * b1 + r12 * b2;
+      const Lanes v2 = r20 * b0 + r21 * b1 + r22 * b2;
+      const Lanes z0 = r00 * a0 + r10 * a1 + r20 * a2;
+      const Lanes z1 = r01 * a0 + r11 * a1 + r21 * a2;
+      const Lanes z2 = r02 * a0 + r12 * a1 + r22 * a2;
+      const Lanes num = u0 * a0 + u1 * a1 + u2 * a2;  // N = a^T M b
+      const Lanes s = v0 * a0 + v1 * a1 + v2 * a2;    // s = a^T R b
+      const Lanes dn_a1 = u0 * p0 + u1 * p1 + u2 * p2;
+      const Lanes dn_a2 = u0 * q0 + u1 * q1 + u2 * q2;
+      const Lanes dn_b1 = w0 * c0 + w1 * c1 + w2 * c2;
+      const Lanes dn_b2 = w0 * e0 + w1 * e1 + w2 * e2;
+      const Lanes ds_a1 = v0 * p0 + v1 * p1 + v2 * p2;
+      const Lanes ds_a2 = v0 * q0 + v1 * q1 + v2 * q2;
+      const Lanes ds_b1 = z0 * c0 + z1 * c1 + z2 * c2;
+      const Lanes ds_b2 = z0 * e0 + z1 * e1 + z2 * e2;
+      const Lanes d2 = one - s * s;  // |a x R b|^2
+      const auto degenerate = d2 < eps_l;
+      const Lanes wgt = one / degenerate.select(eps_l, d2);
+      const Lanes nw = num * wgt;
+      const Lanes coupling = degenerate.select(zero, nw * s);  // d/ds of the clamped 1/D
+      const Lanes g0 = dn_a1 + coupling * ds_a1;
+      const Lanes g1 = dn_a2 + coupling * ds_a2;
+      const Lanes g2 = dn_b1 + coupling * ds_b1;
+      const Lanes g3 = dn_b2 + coupling * ds_b2;
+      const Lanes wg0 = wgt * g0, wg1 = wgt * g1, wg2 = wgt * g2, wg3 = wgt * g3;
+      acc[0] += (nw * num).template cast<double>();
+      acc[2] += degenerate.select(one, zero).template cast<double>();
+      acc[3] += (nw * g0).template cast<double>();
+      acc[4] += (nw * g1).template cast<double>();
+      acc[5] += (nw * g2).template cast<double>();
+      acc[6] += (nw * g3).template cast<double>();
+      acc[7] += (wg0 * g0).template cast<double>();
+      acc[8] += (wg0 * g1).template cast<double>();
+      acc[9] += (wg0 * g2).template cast<double>();
+      acc[10] += (wg0 * g3).template cast<double>();
+      acc[11] += (wg1 * g1).template cast<double>();
+      acc[12] += (wg1 * g2).template cast<double>();
+      acc[13] += (wg1 * g3).template cast<double>();
+      acc[14] += (wg2 * g2).template cast<double>();
+      acc[15] += (wg2 * g3).template cast<double>();
+      acc[16] += (wg3 * g3).template cast<double>();
+      if (other_too) {
+        const Lanes ou0 = m00 * ob0 + m01 * ob1 + m02 * ob2;
+        const Lanes ou1 = m10 * ob0 + m11 * ob1 + m12 * ob2;
+        const Lanes ou2 = m20 * ob0 + m21 * ob1 + m22 * ob2;
+        const Lanes ov0 = r00 * ob0 + r01 * ob1 + r02 * ob2;
+        const Lanes ov1 = r10 * ob0 + r11 * ob1 + r12 * ob2;
+        const Lanes ov2 = r20 * ob0 + r21 * ob1 + r22 * ob2;
+        const Lanes onum = ou0 * oa0 + ou1 * oa1 + ou2 * oa2;
+        const Lanes os = ov0 * oa0 + ov1 * oa1 + ov2 * oa2;
+        const Lanes od2 = one - os * os;
+        const Lanes owgt = one / (od2 < eps_l).select(eps_l, od2);
+        acc[1] += (onum * onum * owgt).template cast<double>();
+      }
+    }
+
+    axis_detail::PassSums out;
+    const auto total = [&](int i) {
+      double t = 0.0;
+      for (int l = 0; l < kLanes; ++l) t += acc[i][l];
+      return t;
+    };
+    out.cost = total(0);
+    out.cost_other = other_too ? total(1) : out.cost;
+    out.degenerate = static_cast<int>(total(2));
+    for (int i = 0; i < 4; ++i) out.half_gradient[i] = total(3 + i);
+    int idx = 7;
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i; j < 4; ++j) {
+        out.gauss_newton(i, j) = total(idx);
+        out.gauss_newton(j, i) = out.gauss_newton(i, j);
+        ++idx;
+      }
+    }
+    return out;
+  }
+
+  bool information_sufficient() const {
+    const double floor_a = std::max(params_.min_information_rate_rad_s,
+                                    params_.information_hold_fraction * state_.information_reference_flexion);
+    const double floor_b = std::max(params_.min_information_rate_rad_s,
+                                    params_.information_hold_fraction * state_.information_reference_pronation);
+    return state_.information_flexion_rad_s >= floor_a && state_.information_pronation_rad_s >= floor_b;
+  }
+
+  // Reference information: set at convergence, raised by more informative windows, relaxed
+  // linearly (arithmetic only, so bit-identical everywhere).
+  void update_information_reference(bool just_converged) {
+    double& ra = state_.information_reference_flexion;
+    double& rb = state_.information_reference_pronation;
+    if (just_converged) {
+      ra = state_.information_flexion_rad_s;
+      rb = state_.information_pronation_rad_s;
+      return;
+    }
+    const double relax = 1.0 - 1.0 / static_cast<double>(std::max(params_.information_reference_steps, 1));
+    ra = std::max(ra * relax, state_.information_flexion_rad_s);
+    rb = std::max(rb * relax, state_.information_pronation_rad_s);
+  }
+
+  static void information_rates(const Eigen::Matrix4d& gn, double n, double& flexion, double& pronation) {
+    flexion = 0.0;
+    pronation = 0.0;
+    const Eigen::LLT<Eigen::Matrix4d> llt(gn);
+    if (llt.info() != Eigen::Success) return;
+    const Eigen::Matrix4d inv = llt.solve(Eigen::Matrix4d::Identity());
+    const double ta = inv(0, 0) + inv(1, 1);
+    const double tb = inv(2, 2) + inv(3, 3);
+    // Per-sample information (J^T J / n); its inverse block trace is the variance per unit sigma^2.
+    if (ta > 0.0 && std::isfinite(ta)) flexion = std::sqrt(1.0 / (n * ta));
+    if (tb > 0.0 && std::isfinite(tb)) pronation = std::sqrt(1.0 / (n * tb));
+  }
+
+  void store_system(Hypothesis& h, const axis_detail::PassSums& sums, const Tangent& ta, const Tangent& tb) {
+    h.cost = sums.cost;
+    h.gauss_newton = sums.gauss_newton;
+    h.half_gradient = sums.half_gradient;
+    h.flexion_tangent = ta;
+    h.pronation_tangent = tb;
+    h.has_system = true;
+    h.has_candidate = false;
+    h.degenerate = false;
+  }
+
+  // LM: (H + lambda diag'(H)) delta = -J^T e, diag' floored so an unexcited direction is still damped.
+  void propose(Hypothesis& h) {
+    const Eigen::Matrix4d& hm = h.gauss_newton;
+    const double max_diag = hm.diagonal().maxCoeff();
+    if (!(max_diag > 0.0) || !std::isfinite(max_diag)) return;
+    Eigen::Matrix4d damped = hm;
+    for (int i = 0; i < 4; ++i) {
+      const double d = std::max(hm(i, i), 1e-6 * max_diag);
+      damped(i, i) += h.lambda * d;
+    }
+    const Eigen::LLT<Eigen::Matrix4d> llt(damped);
+    if (llt.info() != Eigen::Success) {
+      h.lambda = std::min(h.lambda * params_.lm_lambda_up, params_.lm_lambda_max);
+      return;
+    }
+    const Eigen::Vector4d delta = llt.solve(-h.half_gradient);
+    if (!delta.allFinite()) return;
+    set_candidate(h, delta);
+  }
+
+  void set_candidate(Hypothesis& h, Eigen::Vector4d delta) {
+    Eigen::Vector2d da = delta.head<2>();
+    Eigen::Vector2d db = delta.tail<2>();
+    const double la = da.norm();
+    const double lb = db.norm();
+    if (la > params_.max_step_rad) da *= params_.max_step_rad / la;
+    if (lb > params_.max_step_rad) db *= params_.max_step_rad / lb;
+    h.candidate_flexion = axis_detail::retract(h.flexion, h.flexion_tangent, da);
+    h.candidate_pronation = axis_detail::retract(h.pronation, h.pronation_tangent, db);
+    h.has_candidate = true;
+  }
+
+  // Seed method: fixed step along the negative gradient of the mean cost J / n, always taken.
+  double gradient_step(Hypothesis& h, double n) {
+    const Eigen::Vector4d delta = -params_.gd_step_size_s2 * (2.0 / n) * h.half_gradient;
+    if (!delta.allFinite()) return 0.0;
+    set_candidate(h, delta);
+    const double moved = std::max(axis_detail::axis_sine(h.flexion, h.candidate_flexion),
+                                  axis_detail::axis_sine(h.pronation, h.candidate_pronation));
+    h.flexion = h.candidate_flexion;
+    h.pronation = h.candidate_pronation;
+    h.has_candidate = false;
+    return moved;
+  }
+
+  // Choose the hypothesis to show, update the quality figures and the convergence rule.
+  void publish(int stepped, double moved_rad, bool updated) {
+    const double n = static_cast<double>(state_.count);
+    if (state_.searching || state_.num_hypotheses > 1) {
+      int best = 0;
+      double best_cost = -1.0;
+      for (int i = 0; i < state_.num_hypotheses; ++i) {
+        const Hypothesis& h = state_.hypotheses[i];
+        if (h.steps == 0) continue;
+        // A degenerate start has an artificially small (clamped) cost: never prefer it.
+        const double cost = h.degenerate ? 1e300 : h.cost;
+        if (best_cost < 0.0 || cost < best_cost) {
+          best_cost = cost;
+          best = i;
+        }
+      }
+      state_.best = best;
+      if (!state_.searching) {
+        // Search over: keep only the winner.
+        state_.hypotheses[0] = state_.hypotheses[best];
+        state_.num_hypotheses = 1;
+        state_.best = 0;
+        stepped = (stepped == best) ? 0 : -1;
+      }
+    }
+    const Hypothesis& h = state_.hypotheses[state_.best];
+    state_.has_estimate = true;
+    state_.flexion_axis = h.flexion;
+    state_.pronation_axis = h.pronation;
+    const double rms_rate = std::sqrt(std::max(state_.mean_square_rate, 0.0));
+    state_.rms_residual_rad_s = std::sqrt(std::max(h.cost, 0.0) / n);
+    state_.residual_ratio = rms_rate > 0.0 ? state_.rms_residual_rad_s / rms_rate : 1.0;
+    if (h.has_system && (stepped == state_.best)) {
+      // Formal covariance sigma^2 (J^T J)^-1 with sigma^2 = J / (n - 4).
+      const Eigen::LLT<Eigen::Matrix4d> llt(h.gauss_newton);
+      if (llt.info() == Eigen::Success) {
+        const Eigen::Matrix4d inv = llt.solve(Eigen::Matrix4d::Identity());
+        const double sigma2 = std::max(h.cost, 0.0) / std::max(n - 4.0, 1.0);
+        const double va = sigma2 * (inv(0, 0) + inv(1, 1));
+        const double vb = sigma2 * (inv(2, 2) + inv(3, 3));
+        if (std::isfinite(va) && std::isfinite(vb)) {
+          state_.flexion_std_deg = std::sqrt(std::max(va, 0.0)) * kDegPerRad;
+          state_.pronation_std_deg = std::sqrt(std::max(vb, 0.0)) * kDegPerRad;
+        }
+      }
+    }
+    if (state_.searching || stepped != state_.best) return;
+    ++state_.steps_since_search;
+    const bool good = state_.flexion_std_deg < params_.converged_std_deg &&
+                      state_.pronation_std_deg < params_.converged_std_deg &&
+                      state_.residual_ratio < params_.converged_residual_ratio_max &&
+                      (!updated || moved_rad * kDegPerRad < params_.converged_step_deg);
+    state_.converged_run = good ? state_.converged_run + 1 : 0;
+    const bool was_converged = state_.converged;
+    if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
+    if (state_.converged && updated) update_information_reference(!was_converged);
+    // Release with hysteresis: clearly bad fit or uncertainty while updating.
+    if (state_.converged && (state_.flexion_std_deg > 2.0 * params_.converged_std_deg ||
+                             state_.pronation_std_deg > 2.0 * params_.converged_std_deg ||
+                             state_.residual_ratio > 2.0 * params_.converged_residual_ratio_max)) {
+      state_.converged = false;
+      state_.converged_run = 0;
+    }
+    if (!state_.converged && state_.steps_since_search >= params_.restart_after_steps) start_search(true);
+  }
+
+  Params params_;
+  State state_;
+  // Per-sample window: M (9, row-major) then R(1<-2) (9, row-major), float, one array per entry.
+  alignas(64) std::array<std::array<float, kPadded>, 18> columns_{};
+  std::array<Rates, kWindow> rate_counts_upper_{};
+  std::array<Rates, kWindow> rate_counts_fore_{};
+  std::array<uint8_t, kWindow> moving_{};
+};
+
+}  // namespace elbowcal
