@@ -1,5 +1,7 @@
-// TEMPORARY during bring-up: replaced by the real tracker once filter, estimator and angles land.
 #include "elbowcal/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
 
 namespace elbowcal {
 
@@ -25,15 +27,228 @@ const char* to_string(HoldReason r) {
   return "?";
 }
 
-ElbowTracker::ElbowTracker(const TrackerParams& params) : params_(params) {}
+const char* to_string(HeadingMode m) {
+  switch (m) {
+    case HeadingMode::mag_9d: return "9d";
+    case HeadingMode::imu_6d: return "6d";
+    case HeadingMode::automatic: return "auto";
+  }
+  return "?";
+}
 
-TrackerOutput ElbowTracker::tick(const PairedSample& sample) {
+namespace {
+
+double clamp01(double x) { return std::clamp(x, 0.0, 1.0); }
+
+double sample_period_s(const TrackerParams& p) {
+  return (std::isfinite(p.sample_rate_hz) && p.sample_rate_hz > 1.0) ? 1.0 / p.sample_rate_hz : 0.01;
+}
+
+ZeroPoseParams zero_pose_params(const TrackerParams& p) {
+  ZeroPoseParams z;
+  z.sample_rate_hz = 1.0 / sample_period_s(p);
+  return z;
+}
+
+JointAxisEstimatorParams axis_params(const TrackerParams& p) {
+  JointAxisEstimatorParams a;
+  // The estimator's defaults are in samples for 100 Hz; scale the time-like ones to the rate.
+  const double scale = (1.0 / sample_period_s(p)) / 100.0;
+  a.min_samples = std::max(10, static_cast<int>(std::lround(a.min_samples * scale)));
+  a.rest_hold_samples = std::max(3, static_cast<int>(std::lround(a.rest_hold_samples * scale)));
+  a.min_moving_samples = std::max(5, static_cast<int>(std::lround(a.min_moving_samples * scale)));
+  return a;
+}
+
+}  // namespace
+
+template <int kWindow>
+BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
+    : params_(params),
+      filter_upper_(OrientationFilterParams{}, sample_period_s(params)),
+      filter_fore_(OrientationFilterParams{}, sample_period_s(params)),
+      zero_pose_(zero_pose_params(params)),
+      estimator_(axis_params(params)) {
+  const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
+  carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
+  axis_alpha_ = params_.axis_smoothing_s > 0.0
+                    ? std::clamp(sample_period_s(params_) / params_.axis_smoothing_s, 0.0, 1.0)
+                    : 1.0;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::request_rezero() { zero_pose_.request_rezero(); }
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
+                                Vec3& pronation_out) {
+  // The cost cannot tell a from -a: keep the sign continuous from tick to tick first, then apply the
+  // anatomical signs (locked at convergence).
+  Vec3 a = flexion_raw;
+  Vec3 b = pronation_raw;
+  if (state_.have_axis_reference) {
+    if (a.dot(state_.flexion_reference) < 0.0) a = -a;
+    if (b.dot(state_.pronation_reference) < 0.0) b = -b;
+  }
+  state_.flexion_reference = a;
+  state_.pronation_reference = b;
+  state_.have_axis_reference = true;
+  if (state_.state == TrackerState::tracking) {
+    // Low-pass on the sphere (normalised EMA): no trigonometry, stays unit.
+    if (!state_.smoothing_started) {
+      state_.flexion_smoothed = a;
+      state_.pronation_smoothed = b;
+      state_.smoothing_started = true;
+    }
+    state_.flexion_smoothed = (state_.flexion_smoothed + axis_alpha_ * (a - state_.flexion_smoothed)).normalized();
+    state_.pronation_smoothed =
+        (state_.pronation_smoothed + axis_alpha_ * (b - state_.pronation_smoothed)).normalized();
+    a = state_.flexion_smoothed;
+    b = state_.pronation_smoothed;
+  }
+
+  if (!state_.pronation_sign_locked && state_.zero_pose_valid) {
+    // b points proximally: up along the hanging forearm, i.e. along the zero pose's specific force.
+    const double dot = b.dot(state_.zero_acc_dir_fore);
+    if (std::abs(dot) >= params_.pronation_sign_min_dot) {
+      state_.pronation_sign = dot > 0.0 ? 1.0 : -1.0;
+      summary_.pronation_sign_from_gravity = true;
+    } else {
+      state_.pronation_sign = 1.0;
+      summary_.pronation_sign_from_gravity = false;
+    }
+  }
+  flexion_out = state_.flexion_sign * a;
+  pronation_out = state_.pronation_sign * b;
+}
+
+template <int kWindow>
+double BasicElbowTracker<kWindow>::quality(const ElbowAngles& angles) const {
+  (void)angles;
+  const double axis_std_deg =
+      std::max(estimator_.flexion_axis_std_deg(), estimator_.pronation_axis_std_deg());
+  const double axis_term =
+      std::isfinite(axis_std_deg) ? clamp01(1.0 - axis_std_deg / params_.quality_axis_std_zero_deg) : 0.0;
+  const double ratio = estimator_.residual_ratio();
+  const double residual_term =
+      std::isfinite(ratio) ? clamp01(1.0 - ratio / params_.quality_residual_ratio_zero) : 0.0;
+  const double carrying_term = clamp01(1.0 - state_.carrying_abs_smoothed_rad * kDegPerRad /
+                                                 params_.quality_carrying_zero_deg);
+  return axis_term * residual_term * carrying_term;
+}
+
+template <int kWindow>
+TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   ++summary_.ticks;
   TrackerOutput out;
-  out.t_s = sample.t_s;
+  out.t_s = std::isfinite(sample.t_s) ? sample.t_s : 0.0;
+  out.state = state_.state;
+
+  if (!std::isfinite(sample.t_s) || !is_finite(sample.upper) || !is_finite(sample.fore)) {
+    // Skipped whole: neither the filters nor the window see it.
+    ++summary_.skipped_samples;
+    out.hold = HoldReason::bad_sample;
+    out.axes_valid = estimator_.has_estimate() && state_.have_axis_reference;
+    if (out.axes_valid) {
+      out.flexion_axis_upper = state_.flexion_sign * state_.flexion_reference;
+      out.pronation_axis_fore = state_.pronation_sign * state_.pronation_reference;
+    }
+    return out;
+  }
+
+  const bool use_mag =
+      params_.heading != HeadingMode::imu_6d && sample.upper.has_mag && sample.fore.has_mag;
+  if (use_mag) {
+    filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.upper.mag);
+    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2, sample.fore.mag);
+  } else {
+    filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
+    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
+  }
+  const Quat q_upper = filter_upper_.orientation();
+  const Quat q_fore = filter_fore_.orientation();
+  const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();
+  const Mat3 r_upper_from_fore = q_upper_from_fore.toRotationMatrix();
+
+  // Zero pose.
+  const ZeroPoseStatus zero_status =
+      zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
+                        sample.fore.acc_m_s2, q_upper_from_fore);
+  if (zero_status.event != ZeroPoseEvent::none) {
+    const ZeroPose& zero = zero_pose_.zero_pose();
+    state_.zero_upper_from_fore = zero.r_upper_from_fore;
+    state_.zero_acc_dir_fore = zero.acc_dir_fore;
+    state_.zero_pose_valid = true;
+    summary_.zero_pose_taken = true;
+    if (zero_status.event == ZeroPoseEvent::captured) summary_.zero_pose_t_s = sample.t_s;
+    if (state_.state == TrackerState::zeroing) state_.state = TrackerState::calibrating;
+  }
+  if (state_.zero_pose_valid && !summary_.motion_started &&
+      (zero_status.check == StillCheck::upper_rotating || zero_status.check == StillCheck::fore_rotating)) {
+    summary_.motion_started = true;
+    summary_.motion_onset_t_s = sample.t_s;
+  }
+
+  // One optimisation step on the window.
+  estimator_.push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore);
+  const AxisStepReport step = estimator_.step();
+  out.hold = step.updated ? HoldReason::none : step.hold;
+
+  if (estimator_.has_estimate()) {
+    update_signs(estimator_.flexion_axis(), estimator_.pronation_axis(), out.flexion_axis_upper,
+                 out.pronation_axis_fore);
+    out.axes_valid = true;
+  }
+
+  ElbowAngles angles;
+  bool angles_ok = false;
+  if (out.axes_valid && state_.zero_pose_valid &&
+      decomposer_.set_axes(state_.zero_upper_from_fore, out.flexion_axis_upper, out.pronation_axis_fore)) {
+    angles_ok = decomposer_.decompose(r_upper_from_fore, angles);
+  }
+  if (angles_ok) {
+    state_.carrying_abs_smoothed_rad +=
+        carrying_alpha_ * (std::abs(angles.carrying_rad) - state_.carrying_abs_smoothed_rad);
+    if (!state_.flexion_sign_locked && summary_.motion_started) {
+      state_.flexion_sum_rad += angles.flexion_rad;
+      ++state_.flexion_count;
+    }
+  }
+
+  if (state_.state == TrackerState::calibrating && estimator_.converged() && state_.zero_pose_valid) {
+    // Lock the anatomical signs: flexion towards the larger (mean) excursion since the zero pose.
+    const double mean_flexion_rad =
+        state_.flexion_count > 0 ? state_.flexion_sum_rad / static_cast<double>(state_.flexion_count) : 0.0;
+    if (std::abs(mean_flexion_rad) * kDegPerRad >= params_.flexion_sign_min_mean_deg) {
+      summary_.flexion_sign_from_motion = true;
+      if (mean_flexion_rad < 0.0) {
+        state_.flexion_sign = -state_.flexion_sign;
+        out.flexion_axis_upper = -out.flexion_axis_upper;
+        angles.flexion_rad = -angles.flexion_rad;
+        angles.carrying_rad = -angles.carrying_rad;  // c = a x b' flips with a
+      }
+    }
+    state_.flexion_sign_locked = true;
+    state_.pronation_sign_locked = true;
+    state_.state = TrackerState::tracking;
+    summary_.converged = true;
+    summary_.converged_t_s = sample.t_s;
+  }
+
+  out.state = state_.state;
+  out.quality = out.axes_valid ? quality(angles) : 0.0;
+  if (state_.state == TrackerState::tracking && angles_ok) {
+    out.angles_valid = true;
+    out.flexion_deg = angles.flexion_rad * kDegPerRad;
+    out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angles.pronation_rad * kDegPerRad;
+    out.carrying_deg = angles.carrying_rad * kDegPerRad;
+  }
   return out;
 }
 
-void ElbowTracker::request_rezero() {}
+template class BasicElbowTracker<100>;
+template class BasicElbowTracker<250>;
+template class BasicElbowTracker<500>;
+template class BasicElbowTracker<1000>;
 
 }  // namespace elbowcal

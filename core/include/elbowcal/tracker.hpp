@@ -1,79 +1,99 @@
 // ElbowTracker: the one object the firmware and the host tools drive. One paired sample per tick in,
 // angles + axes + state + quality out. Owns one orientation filter per IMU, the joint-axis
-// estimator, the zero-pose detector and the angle decomposition. No heap after construction.
+// estimator, the zero-pose detector and the angle decomposition. No heap after construction, no
+// exceptions, no I/O. Sign conventions: docs/angles.md; the state machine: docs/tracker.md.
 #pragma once
 
 #include <cstdint>
 
+#include "elbowcal/elbow_angles.hpp"
+#include "elbowcal/joint_axis_estimator.hpp"
+#include "elbowcal/orientation_filter.hpp"
+#include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
+#include "elbowcal/zero_pose.hpp"
 
 namespace elbowcal {
 
-enum class ArmSide : uint8_t { right, left };
-
-enum class TrackerState : uint8_t {
-  zeroing,      ///< waiting for / averaging the still zero pose
-  calibrating,  ///< zero pose taken; axes not yet observable or not yet converged
-  tracking,     ///< axes converged: angles are valid
-};
-const char* to_string(TrackerState s);
-
-/// Why the axis estimator did not update on this tick (none = it stepped).
-enum class HoldReason : uint8_t {
-  none = 0,
-  window_filling,   ///< fewer samples in the window than needed
-  at_rest,          ///< both segments still: nothing to learn
-  low_excitation,   ///< motion about one axis only: the other axis is unobservable
-  degenerate_axes,  ///< a x R b near zero
-  bad_sample,       ///< NaN/Inf input skipped
-  step_rejected,    ///< the step did not lower the cost; kept the last good estimate
-};
-const char* to_string(HoldReason r);
-
-struct TrackerOutput {
-  double t_s = 0.0;
-  TrackerState state = TrackerState::zeroing;
-  bool angles_valid = false;         ///< false: the angle fields must not be printed
-  double flexion_deg = 0.0;          ///< flexion(+)/extension(-) from the zero pose
-  double pronation_deg = 0.0;        ///< pronation(+)/supination(-) from the zero pose
-  double carrying_deg = 0.0;         ///< residual about a x b: carrying-angle deviation (quality signal)
-  bool axes_valid = false;           ///< an axis estimate exists (may still be unconverged)
-  Vec3 flexion_axis_upper = Vec3::UnitX();  ///< unit flexion axis in IMU1 (upper arm) frame
-  Vec3 pronation_axis_fore = Vec3::UnitX(); ///< unit pronation axis in IMU2 (forearm) frame
-  double quality = 0.0;              ///< 0..1, confidence in the current angles
-  HoldReason hold = HoldReason::none;
-};
-
-struct TrackerParams {
-  double sample_rate_hz = 100.0;     ///< tick rate [Hz]
-  ArmSide side = ArmSide::right;     ///< selects the pronation sign convention
-};
+/// Axis window length M [samples] (5 s at 100 Hz): a compile-time capacity.
+constexpr int kTrackerAxisWindow = 500;
 
 /// Summary figures for a run, for the replay's stderr summary.
 struct TrackerSummary {
   uint64_t ticks = 0;
   uint64_t skipped_samples = 0;      ///< NaN/Inf or otherwise rejected inputs
   bool zero_pose_taken = false;
-  double zero_pose_t_s = 0.0;        ///< time the zero pose was captured
+  double zero_pose_t_s = 0.0;        ///< time the (latest) zero pose was captured
   bool motion_started = false;
-  double motion_onset_t_s = 0.0;     ///< first motion after the zero pose
+  double motion_onset_t_s = 0.0;     ///< first motion after the first zero pose
   bool converged = false;
   double converged_t_s = 0.0;        ///< time the state first became tracking
+  bool flexion_sign_from_motion = false;   ///< false: too little excursion, estimator's sign kept
+  bool pronation_sign_from_gravity = false;///< false: forearm near horizontal at zero pose
 };
 
-class ElbowTracker {
+/// Mutable tracker state beyond the components' own (fixed size).
+struct TrackerInternalState {
+  TrackerState state = TrackerState::zeroing;
+  bool have_axis_reference = false;
+  Vec3 flexion_reference = Vec3::UnitX();    ///< last output flexion axis (sign continuity)
+  Vec3 pronation_reference = Vec3::UnitX();  ///< last output pronation axis (sign continuity)
+  double flexion_sum_rad = 0.0;      ///< sum of raw flexion since the zero pose (sign decision)
+  uint64_t flexion_count = 0;
+  bool flexion_sign_locked = false;
+  double flexion_sign = 1.0;         ///< +1 or -1 applied to the estimator-continuous axis
+  bool pronation_sign_locked = false;
+  double pronation_sign = 1.0;       ///< +1 or -1 making b proximal
+  double carrying_abs_smoothed_rad = 0.0;
+  bool zero_pose_valid = false;
+  Mat3 zero_upper_from_fore = Mat3::Identity();
+  Vec3 zero_acc_dir_fore = Vec3::UnitZ();
+  bool smoothing_started = false;
+  Vec3 flexion_smoothed = Vec3::UnitX();    ///< continuity-signed, low-passed estimator axis (IMU1)
+  Vec3 pronation_smoothed = Vec3::UnitX();  ///< continuity-signed, low-passed estimator axis (IMU2)
+};
+
+/// The tracker for an axis window of kWindow samples. Instantiated (core/src/tracker.cpp) for
+/// kWindow in {100, 250, 500, 1000}; the firmware and the tools use ElbowTracker (M = 500).
+template <int kWindow>
+class BasicElbowTracker {
  public:
-  explicit ElbowTracker(const TrackerParams& params = {});
+  using AxisEstimator = JointAxisEstimator<kWindow>;
+
+  explicit BasicElbowTracker(const TrackerParams& params = {});
   /// One tick. Never throws, never allocates, never returns NaN in a valid field.
   TrackerOutput tick(const PairedSample& sample);
   /// Re-zero: the next still pose becomes the new zero (button, SIGUSR1).
   void request_rezero();
   const TrackerSummary& summary() const { return summary_; }
   const TrackerParams& params() const { return params_; }
+  const AxisEstimator& axis_estimator() const { return estimator_; }
+  const OrientationFilter<double>& filter_upper() const { return filter_upper_; }
+  const OrientationFilter<double>& filter_fore() const { return filter_fore_; }
+  const ZeroPoseDetector& zero_pose_detector() const { return zero_pose_; }
 
  private:
+  void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
+                    Vec3& pronation_out);
+  double quality(const ElbowAngles& angles) const;
+
   TrackerParams params_;
+  OrientationFilter<double> filter_upper_;
+  OrientationFilter<double> filter_fore_;
+  ZeroPoseDetector zero_pose_;
+  AxisEstimator estimator_;
+  ElbowAngleDecomposer decomposer_;
+  TrackerInternalState state_;
   TrackerSummary summary_;
+  double carrying_alpha_ = 0.0;  ///< EMA coefficient from carrying_smoothing_s and the rate
+  double axis_alpha_ = 1.0;      ///< EMA coefficient from axis_smoothing_s and the rate (1 = off)
 };
+
+extern template class BasicElbowTracker<100>;
+extern template class BasicElbowTracker<250>;
+extern template class BasicElbowTracker<500>;
+extern template class BasicElbowTracker<1000>;
+
+using ElbowTracker = BasicElbowTracker<kTrackerAxisWindow>;
 
 }  // namespace elbowcal

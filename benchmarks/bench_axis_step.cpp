@@ -1,0 +1,91 @@
+// One tick of the joint-axis estimator (push + step) for window lengths M in {100, 250, 500, 1000},
+// on synthetic 2-DoF motion (both DoFs moving, so every tick runs a full pass over the window).
+// Figures and the command: docs/axis-estimator.md.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <vector>
+
+#include "../host_tests/test_joint_axis_estimator_synth.hpp"
+#include "elbowcal/joint_axis_estimator.hpp"
+
+namespace {
+
+using namespace elbowcal;
+
+const std::vector<axis_synth::Sample>& motion() {
+  static const std::vector<axis_synth::Sample> samples = [] {
+    axis_synth::Config cfg;
+    cfg.seed = 7;
+    cfg.rest_s = 0.0;
+    axis_synth::Arm arm(cfg);
+    std::vector<axis_synth::Sample> out;
+    for (int k = 0; k < 6000; ++k) out.push_back(arm.next());
+    return out;
+  }();
+  return samples;
+}
+
+template <int kM, AxisMethod kMethod>
+void BM_AxisPushStep(benchmark::State& state) {
+  const auto& samples = motion();
+  JointAxisEstimatorParams params;
+  params.method = kMethod;
+  auto est = std::make_unique<JointAxisEstimator<kM>>(params);
+  // Warm up past the search so the measurement is the steady tracking tick.
+  size_t i = 0;
+  for (; i < 1500; ++i) {
+    const auto& s = samples[i];
+    est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    est->step();
+  }
+  long updated = 0;
+  long passes = 0;
+  for (auto _ : state) {
+    const auto& s = samples[i];
+    est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    const auto report = est->step();
+    benchmark::DoNotOptimize(report);
+    updated += report.updated ? 1 : 0;
+    passes += report.hypothesis >= 0 ? 1 : 0;
+    if (++i == samples.size()) i = 1500;
+  }
+  state.counters["updated_fraction"] = benchmark::Counter(static_cast<double>(updated) / static_cast<double>(state.iterations()));
+  state.counters["pass_fraction"] = benchmark::Counter(static_cast<double>(passes) / static_cast<double>(state.iterations()));
+  state.counters["window"] = kM;
+}
+
+// Worst case of a tick: the pass that evaluates a candidate with derivatives and the accepted
+// pair's cost (what an LM tick does when it has a pending candidate).
+template <int kM>
+void BM_AxisEvaluate(benchmark::State& state) {
+  const auto& samples = motion();
+  auto est = std::make_unique<JointAxisEstimator<kM>>();
+  for (size_t i = 0; i < 1500; ++i) {
+    const auto& s = samples[i];
+    est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    est->step();
+  }
+  const Vec3 a = est->flexion_axis();
+  const Vec3 b = est->pronation_axis();
+  for (auto _ : state) {
+    const auto ev = est->evaluate(a, b);
+    benchmark::DoNotOptimize(ev);
+  }
+  state.counters["window"] = kM;
+}
+
+constexpr AxisMethod kLm = AxisMethod::levenberg_marquardt;
+constexpr AxisMethod kGd = AxisMethod::gradient_descent;
+BENCHMARK_TEMPLATE2(BM_AxisPushStep, 100, kLm);
+BENCHMARK_TEMPLATE2(BM_AxisPushStep, 250, kLm);
+BENCHMARK_TEMPLATE2(BM_AxisPushStep, 500, kLm);
+BENCHMARK_TEMPLATE2(BM_AxisPushStep, 1000, kLm);
+BENCHMARK_TEMPLATE2(BM_AxisPushStep, 500, kGd);
+BENCHMARK_TEMPLATE(BM_AxisEvaluate, 100);
+BENCHMARK_TEMPLATE(BM_AxisEvaluate, 500);
+BENCHMARK_TEMPLATE(BM_AxisEvaluate, 1000);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,80 @@
+// Tracker value types (states, hold reasons, outputs, parameters); the tracker itself is in
+// tracker.hpp. Split out so that components (the axis estimator) can report HoldReason without
+// including the tracker.
+#pragma once
+
+#include <cstdint>
+
+#include "elbowcal/types.hpp"
+
+namespace elbowcal {
+
+enum class ArmSide : uint8_t { right, left };
+
+enum class TrackerState : uint8_t {
+  zeroing,      ///< waiting for / averaging the still zero pose
+  calibrating,  ///< zero pose taken; axes not yet observable or not yet converged
+  tracking,     ///< axes converged: angles are valid
+};
+const char* to_string(TrackerState s);
+
+/// Why the axis estimator did not update on this tick (none = it stepped).
+enum class HoldReason : uint8_t {
+  none = 0,
+  window_filling,   ///< fewer samples in the window than needed
+  at_rest,          ///< both segments still: nothing to learn
+  low_excitation,   ///< motion about one axis only: the other axis is unobservable
+  degenerate_axes,  ///< a x R b near zero
+  bad_sample,       ///< NaN/Inf input skipped
+  step_rejected,    ///< the step did not lower the cost; kept the last good estimate
+};
+const char* to_string(HoldReason r);
+
+struct TrackerOutput {
+  double t_s = 0.0;
+  TrackerState state = TrackerState::zeroing;
+  bool angles_valid = false;         ///< false: the angle fields must not be printed
+  double flexion_deg = 0.0;          ///< flexion(+)/extension(-) from the zero pose
+  double pronation_deg = 0.0;        ///< pronation(+)/supination(-) from the zero pose
+  double carrying_deg = 0.0;         ///< residual about a x b: carrying-angle deviation (quality signal)
+  bool axes_valid = false;           ///< an axis estimate exists (may still be unconverged)
+  Vec3 flexion_axis_upper = Vec3::UnitX();  ///< unit flexion axis in IMU1 (upper arm) frame
+  Vec3 pronation_axis_fore = Vec3::UnitX(); ///< unit pronation axis in IMU2 (forearm) frame
+  double quality = 0.0;              ///< 0..1, confidence in the current angles
+  HoldReason hold = HoldReason::none;
+};
+
+/// Where R(1<-2)'s heading comes from (issue 6 adds the constraint-based modes).
+enum class HeadingMode : uint8_t {
+  mag_9d,  ///< both filters use their magnetometers when samples carry them (default)
+  imu_6d,  ///< magnetometers ignored
+  automatic,
+};
+const char* to_string(HeadingMode m);
+
+struct TrackerParams {
+  double sample_rate_hz = 100.0;     ///< tick rate [Hz], default 100
+  ArmSide side = ArmSide::right;     ///< selects the pronation sign convention, default right
+  HeadingMode heading = HeadingMode::mag_9d;  ///< default: magnetometer when present
+  /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
+  /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
+  double flexion_sign_min_mean_deg = 5.0;
+  /// |b . forearm gravity direction| at the zero pose needed to sign b as proximal [1], default 0.3
+  /// (forearm at least ~17 deg below or above horizontal).
+  double pronation_sign_min_dot = 0.3;
+  /// Quality: axis std-dev at which the axis term reaches 0 [deg], default 3.
+  double quality_axis_std_zero_deg = 3.0;
+  /// Quality: smoothed |carrying| at which the 2-DoF-fit term reaches 0 [deg], default 15.
+  double quality_carrying_zero_deg = 15.0;
+  /// Quality: residual ratio (RMS e / RMS |w_r|) at which the fit term reaches 0 [1], default 0.5.
+  double quality_residual_ratio_zero = 0.5;
+  /// Time constant of the smoothed |carrying| used by the quality [s], default 2.
+  double carrying_smoothing_s = 2.0;
+  /// Once tracking, the output axes are the estimator's axes low-passed on the sphere with this time
+  /// constant [s], default 5: the window estimate wanders by about a degree with the orientation
+  /// filters' correlated errors, and averaging over more than one window (M = 5 s) halves that.
+  /// 0 disables the smoothing.
+  double axis_smoothing_s = 5.0;
+};
+
+}  // namespace elbowcal

@@ -1,0 +1,279 @@
+// ElbowTracker end to end on the project's simulator: states, convergence, accuracy guards, signs,
+// bad samples, re-zero, stillness, and no heap on the tick path.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "elbowcal/sim/arm_simulator.hpp"
+#include "elbowcal/tracker.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+// Counting global allocator: the no-heap test reads g_allocations around the ticks.
+void* operator new(std::size_t size) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace elbowcal {
+namespace {
+
+struct RunResult {
+  std::vector<TrackerOutput> outputs;
+  std::vector<sim::PhysicalState> truth;
+  Vec3 true_flexion_axis;
+  Vec3 true_pronation_axis;
+  TrackerSummary summary;
+};
+
+double axis_error_deg(const Vec3& estimate, const Vec3& truth) {
+  return std::acos(std::min(1.0, std::abs(estimate.normalized().dot(truth)))) * kDegPerRad;
+}
+
+RunResult run(const sim::SimParams& sim_params, const TrackerParams& tracker_params = {}) {
+  sim::ArmSimulator simulator(sim_params);
+  EXPECT_TRUE(simulator.valid());
+  auto tracker = std::make_unique<ElbowTracker>(tracker_params);
+  RunResult r;
+  r.true_flexion_axis = simulator.flexion_axis_imu1();
+  r.true_pronation_axis = simulator.pronation_axis_imu2();
+  sim::SimSample s;
+  while (simulator.next(s)) {
+    r.outputs.push_back(tracker->tick(s.imu));
+    r.truth.push_back(s.truth);
+  }
+  r.summary = tracker->summary();
+  return r;
+}
+
+void expect_no_nan(const TrackerOutput& o) {
+  ASSERT_TRUE(std::isfinite(o.t_s));
+  ASSERT_TRUE(std::isfinite(o.quality));
+  ASSERT_GE(o.quality, 0.0);
+  ASSERT_LE(o.quality, 1.0);
+  if (o.angles_valid) {
+    ASSERT_TRUE(std::isfinite(o.flexion_deg) && std::isfinite(o.pronation_deg) && std::isfinite(o.carrying_deg));
+  }
+  if (o.axes_valid) {
+    ASSERT_TRUE(o.flexion_axis_upper.allFinite() && o.pronation_axis_fore.allFinite());
+    ASSERT_NEAR(o.flexion_axis_upper.norm(), 1.0, 1e-9);
+    ASSERT_NEAR(o.pronation_axis_fore.norm(), 1.0, 1e-9);
+  }
+}
+
+/// RMSE of flexion and pronation over the rows from `from_s` on (all must have angles).
+void angle_rmse(const RunResult& r, double from_s, double& flexion_rmse, double& pronation_rmse) {
+  double sf = 0.0, sp = 0.0;
+  int n = 0;
+  for (std::size_t i = 0; i < r.outputs.size(); ++i) {
+    if (r.outputs[i].t_s < from_s) continue;
+    EXPECT_TRUE(r.outputs[i].angles_valid) << "no angles at t = " << r.outputs[i].t_s;
+    if (!r.outputs[i].angles_valid) continue;
+    const double ef = r.outputs[i].flexion_deg - r.truth[i].flexion_true_deg;
+    const double ep = r.outputs[i].pronation_deg - r.truth[i].pronation_true_deg;
+    sf += ef * ef;
+    sp += ep * ep;
+    ++n;
+  }
+  ASSERT_GT(n, 100);
+  flexion_rmse = std::sqrt(sf / n);
+  pronation_rmse = std::sqrt(sp / n);
+}
+
+TEST(Tracker, FindsAxesAndTracksAnglesOnSeveralSeeds) {
+  for (uint64_t seed : {11u, 12u, 13u}) {
+    SCOPED_TRACE(seed);
+    sim::SimParams p;
+    p.seed = seed;
+    p.duration_s = 30.0;
+    const RunResult r = run(p);
+    // States only move forward: zeroing -> calibrating -> tracking.
+    int previous = 0;
+    for (const auto& o : r.outputs) {
+      expect_no_nan(o);
+      const int now = static_cast<int>(o.state);
+      ASSERT_GE(now, previous) << "state went back at t = " << o.t_s;
+      previous = now;
+      if (o.state != TrackerState::tracking) {
+        ASSERT_FALSE(o.angles_valid);
+      }
+    }
+    ASSERT_TRUE(r.summary.zero_pose_taken);
+    ASSERT_TRUE(r.summary.motion_started);
+    ASSERT_TRUE(r.summary.converged);
+    EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, 5.0);
+    // Captured after the detector's 1 s hold, inside the rest (then refined until motion).
+    EXPECT_GE(r.summary.zero_pose_t_s, 0.9);
+    EXPECT_LT(r.summary.zero_pose_t_s, p.rest_s);
+    const TrackerOutput& last = r.outputs.back();
+    EXPECT_LT(axis_error_deg(last.flexion_axis_upper, r.true_flexion_axis), 2.0);
+    EXPECT_LT(axis_error_deg(last.pronation_axis_fore, r.true_pronation_axis), 2.0);
+    // Signs: the output axes equal the true, anatomically signed axes (not their negatives).
+    EXPECT_GT(last.flexion_axis_upper.dot(r.true_flexion_axis), 0.9);
+    EXPECT_GT(last.pronation_axis_fore.dot(r.true_pronation_axis), 0.9);
+    double flexion_rmse = 0.0, pronation_rmse = 0.0;
+    angle_rmse(r, r.summary.motion_onset_t_s + 10.0, flexion_rmse, pronation_rmse);
+    // Regression guards, looser than the documented figures (docs/accuracy.md).
+    EXPECT_LT(flexion_rmse, 2.0);
+    EXPECT_LT(pronation_rmse, 3.0);
+  }
+}
+
+TEST(Tracker, LeftArmPronationIsAnatomical) {
+  sim::SimParams p;
+  p.seed = 21;
+  p.duration_s = 25.0;
+  p.side = ArmSide::left;
+  TrackerParams t;
+  t.side = ArmSide::left;
+  const RunResult r = run(p, t);
+  ASSERT_TRUE(r.summary.converged);
+  double flexion_rmse = 0.0, pronation_rmse = 0.0;
+  angle_rmse(r, r.summary.motion_onset_t_s + 10.0, flexion_rmse, pronation_rmse);
+  EXPECT_LT(pronation_rmse, 3.0);
+  // The same recording read as a right arm flips the pronation sign only.
+  TrackerParams wrong_side;
+  wrong_side.side = ArmSide::right;
+  const RunResult w = run(p, wrong_side);
+  double wf = 0.0, wp = 0.0;
+  angle_rmse(w, w.summary.motion_onset_t_s + 10.0, wf, wp);
+  EXPECT_NEAR(wf, flexion_rmse, 1e-9);
+  EXPECT_GT(wp, 10.0);
+}
+
+TEST(Tracker, NaNSamplesAreSkippedAndCounted) {
+  sim::SimParams p;
+  p.seed = 31;
+  p.duration_s = 25.0;
+  sim::ArmSimulator simulator(p);
+  auto tracker = std::make_unique<ElbowTracker>();
+  sim::SimSample s;
+  int k = 0, injected = 0;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  TrackerOutput last;
+  std::vector<TrackerOutput> outputs;
+  std::vector<double> flex_truth;
+  while (simulator.next(s)) {
+    PairedSample in = s.imu;
+    if (k % 37 == 5) {
+      (k % 2 ? in.upper.gyr_rad_s.x() : in.fore.acc_m_s2.z()) = (k % 3 ? nan : inf);
+      ++injected;
+    }
+    last = tracker->tick(in);
+    expect_no_nan(last);
+    if (k % 37 == 5) {
+      EXPECT_EQ(last.hold, HoldReason::bad_sample);
+      EXPECT_FALSE(last.angles_valid);
+    }
+    outputs.push_back(last);
+    flex_truth.push_back(s.truth.flexion_true_deg);
+    ++k;
+  }
+  EXPECT_EQ(tracker->summary().skipped_samples, static_cast<uint64_t>(injected));
+  ASSERT_TRUE(tracker->summary().converged);
+  double sf = 0.0;
+  int n = 0;
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    if (!outputs[i].angles_valid || outputs[i].t_s < 15.0) continue;
+    sf += std::pow(outputs[i].flexion_deg - flex_truth[i], 2);
+    ++n;
+  }
+  ASSERT_GT(n, 500);
+  EXPECT_LT(std::sqrt(sf / n), 2.0);
+}
+
+TEST(Tracker, StillnessNeverTracksAndNeverPrintsAngles) {
+  sim::SimParams p;
+  p.seed = 41;
+  p.duration_s = 20.0;
+  p.rest_s = 20.0;  // the wearer never moves
+  const RunResult r = run(p);
+  ASSERT_TRUE(r.summary.zero_pose_taken);
+  EXPECT_FALSE(r.summary.converged);
+  for (const auto& o : r.outputs) {
+    expect_no_nan(o);
+    EXPECT_NE(o.state, TrackerState::tracking);
+    EXPECT_FALSE(o.angles_valid);
+  }
+  EXPECT_EQ(r.outputs.back().state, TrackerState::calibrating);
+}
+
+TEST(Tracker, RezeroTakesTheNextStillPoseAsZero) {
+  sim::SimParams p;
+  p.seed = 51;
+  p.duration_s = 25.0;
+  sim::ArmSimulator simulator(p);
+  auto tracker = std::make_unique<ElbowTracker>();
+  sim::SimSample s;
+  while (simulator.next(s)) tracker->tick(s.imu);
+  ASSERT_TRUE(tracker->summary().converged);
+  // Hold the last true pose still for 3 s (gravity and field only), after asking for a re-zero.
+  tracker->request_rezero();
+  const sim::PhysicalState hold = s.truth;
+  TrackerOutput o;
+  for (int k = 1; k <= 300; ++k) {
+    PairedSample still;
+    still.t_s = hold.t_s + 0.01 * k;
+    for (auto [out, truth] : {std::pair{&still.upper, &hold.upper}, std::pair{&still.fore, &hold.fore}}) {
+      out->gyr_rad_s = Vec3::Zero();
+      out->acc_m_s2 = truth->orientation.conjugate() * Vec3(0.0, 0.0, kGravity_m_s2);
+      out->mag = truth->orientation.conjugate() * p.earth_field_uT;
+      out->has_mag = true;
+    }
+    o = tracker->tick(still);
+    expect_no_nan(o);
+  }
+  ASSERT_TRUE(o.angles_valid);
+  EXPECT_NEAR(tracker->summary().zero_pose_t_s, hold.t_s + 1.0, 0.5);
+  EXPECT_NEAR(o.flexion_deg, 0.0, 0.5);
+  EXPECT_NEAR(o.pronation_deg, 0.0, 0.5);
+  EXPECT_NEAR(o.carrying_deg, 0.0, 0.5);
+}
+
+TEST(Tracker, AbsurdInputNeverProducesNaN) {
+  auto tracker = std::make_unique<ElbowTracker>();
+  PairedSample s;
+  for (int k = 0; k < 2000; ++k) {
+    s.t_s = 0.01 * k;
+    const double big = (k % 3 == 0) ? 1e30 : (k % 3 == 1 ? -1e-300 : 1e6);
+    s.upper.gyr_rad_s = Vec3(big, -big, 0.5 * big);
+    s.upper.acc_m_s2 = Vec3(0.0, 0.0, 0.0);  // free fall / zero vector
+    s.fore.gyr_rad_s = Vec3(0.0, big, 0.0);
+    s.fore.acc_m_s2 = Vec3(big, big, big);
+    expect_no_nan(tracker->tick(s));
+  }
+}
+
+TEST(Tracker, TickDoesNotAllocate) {
+  sim::SimParams p;
+  p.seed = 61;
+  p.duration_s = 20.0;
+  sim::ArmSimulator simulator(p);
+  std::vector<PairedSample> samples;
+  sim::SimSample s;
+  while (simulator.next(s)) samples.push_back(s.imu);
+  auto tracker = std::make_unique<ElbowTracker>();
+  samples[700].upper.gyr_rad_s.x() = std::numeric_limits<double>::quiet_NaN();
+  const long before = g_allocations.load();
+  for (const auto& sample : samples) tracker->tick(sample);
+  tracker->request_rezero();
+  for (int k = 0; k < 100; ++k) tracker->tick(samples.back());
+  const long after = g_allocations.load();
+  EXPECT_EQ(after - before, 0) << "heap allocations on the tick path";
+  EXPECT_TRUE(tracker->summary().converged);  // the ticks did real work
+}
+
+}  // namespace
+}  // namespace elbowcal
