@@ -292,6 +292,12 @@ TEST(RecordingReader, BadInputMessagesNameFileLineColumn) {
       {"empty file", "", "x.csv:1: empty file"},
       {"blank lines only", "\n\n  \n", "x.csv:3: no header row (only blank or comment lines)"},
       {"comments only", "# a\n# b\n# c\n", "x.csv:3: no header row (only blank or comment lines)"},
+      {"header commented out", "# " + kHeader + "\n0,1,2,3,4,5,6,7,8,9,10,11,12\n",
+       "x.csv:2: no header row: none of the required columns (t, gyr1_x, ...) in "
+       "\"0,1,2,3,4,5,6,7,8,9,10,11,12\"; line 1 looks like a header commented out with '#'"},
+      {"only a commented header", "# note\n#" + kHeader + "\n",
+       "x.csv:2: no header row (only blank or comment lines); line 2 looks like a header commented out "
+       "with '#'"},
       {"header missing", "0,1,2,3,4,5,6,7,8,9,10,11,12\n",
        "x.csv:1: no header row: none of the required columns (t, gyr1_x, ...) in "
        "\"0,1,2,3,4,5,6,7,8,9,10,11,12\""},

@@ -127,7 +127,7 @@ int parse_args(int argc, char** argv, Options& opt) {
     } else if (arg == "-o" || arg == "--output") {
       if (!value("-o", v) || v.empty()) return usage_error("-o needs a file name");
       if (!opt.output.empty()) return usage_error("-o given twice");
-      opt.output = v;
+      opt.output = v == "-" ? std::string() : v;  // "-o -" is stdout
     } else if (arg == "--side") {
       if (!value("--side", v)) return usage_error("--side needs left or right");
       if (v == "left") {

@@ -219,10 +219,24 @@ ReadStatus RecordingReader::next_content_line(std::string_view& content) {
     std::string_view view = line_buffer_;
     if (line_ == 1 && view.substr(0, 3) == "\xEF\xBB\xBF") view.remove_prefix(3);  // UTF-8 BOM
     view = trim(view);
-    if (view.empty() || view.front() == '#') continue;
+    if (view.empty()) continue;
+    if (view.front() == '#') {
+      // Remember a commented-out header (numpy.savetxt writes "# t,gyr1_x,...") for the error hint.
+      if (state_ == State::need_header && commented_header_line_ == 0 &&
+          view.find("gyr1_x") != std::string_view::npos) {
+        commented_header_line_ = line_;
+      }
+      continue;
+    }
     content = view;
     return ReadStatus::row;
   }
+}
+
+std::string RecordingReader::commented_header_hint() const {
+  if (commented_header_line_ == 0) return {};
+  return "; line " + std::to_string(commented_header_line_) +
+         " looks like a header commented out with '#'";
 }
 
 ReadStatus RecordingReader::read_header() {
@@ -234,7 +248,7 @@ ReadStatus RecordingReader::read_header() {
   if (status == ReadStatus::end) {
     if (line_ == 0) return fail(name_ + ":1: empty file");
     return fail(name_ + ":" + std::to_string(line_) +
-                ": no header row (only blank or comment lines)");
+                ": no header row (only blank or comment lines)" + commented_header_hint());
   }
   return parse_header(content);
 }
@@ -282,7 +296,7 @@ ReadStatus RecordingReader::parse_header(std::string_view content) {
   if (missing_count == kRequiredSlots) {
     return fail(name_ + ":" + std::to_string(line_) +
                 ": no header row: none of the required columns (t, gyr1_x, ...) in " +
-                quote_field(content));
+                quote_field(content) + commented_header_hint());
   }
   if (missing_count > 0) {
     return fail(name_ + ":" + std::to_string(line_) + ": missing required column" +

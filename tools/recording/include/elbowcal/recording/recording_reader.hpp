@@ -142,6 +142,7 @@ class RecordingReader {
   ReadStatus fail(std::string message);
   ReadStatus next_content_line(std::string_view& content);
   std::string where(std::size_t column_index) const;
+  std::string commented_header_hint() const;
   ReadStatus parse_header(std::string_view content);
   ReadStatus parse_row(std::string_view content, RecordingRow& row);
 
@@ -152,6 +153,7 @@ class RecordingReader {
   std::string error_;
   State state_ = State::need_header;
   uint64_t line_ = 0;
+  uint64_t commented_header_line_ = 0;  ///< a '#' line before the header that names gyr1_x
   uint64_t rows_ = 0;
   uint64_t skipped_rows_ = 0;
   uint64_t first_skipped_line_ = 0;
