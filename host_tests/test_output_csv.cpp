@@ -8,10 +8,23 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <new>
 #include <random>
 #include <string>
 
 #include "elbowcal/recording/output_csv.hpp"
+
+// Counts heap allocations, to show that formatting a row does not allocate.
+namespace {
+std::size_t g_allocations = 0;
+}  // namespace
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -213,6 +226,31 @@ TEST(OutputCsv, IdenticalRecordsGiveIdenticalBytesInFiles) {
       start = end + 1;
     }
   }
+}
+
+TEST(OutputCsv, FormattingDoesNotAllocate) {
+  OutputCsvWriter csv(nullptr, OutputFormat::csv);
+  OutputCsvWriter json(nullptr, OutputFormat::json_lines);
+  OutputRecord r = tracking_record();
+  std::size_t bytes = 0;
+  const std::size_t before = g_allocations;
+  for (int i = 0; i < 1000; ++i) {
+    // Worst-case widths: huge and tiny values, every field present.
+    r.tracker.t_s = i % 2 ? 1.7976931348623157e308 : 4.9406564584124654e-324;
+    r.tracker.flexion_deg = i % 3 ? -1.2345678901234567e300 : -9.87654321e15;
+    r.tracker.pronation_deg = -1e63;
+    r.tracker.carrying_deg = -9.999999999999999e62;
+    r.tracker.flexion_axis_upper = Vec3(-1e60, -2.2250738585072014e-308, -0.123456789);
+    r.tracker.quality = -1e62;
+    r.heading_valid = true;
+    r.heading_offset_deg = -1e61;
+    r.heading_rating_valid = true;
+    r.heading_rating = -1e59;
+    r.tracker.hold = HoldReason::degenerate_axes;
+    bytes += csv.format(r).size() + json.format(r).size();
+  }
+  EXPECT_EQ(g_allocations, before);
+  EXPECT_GT(bytes, 0u);
 }
 
 TEST(OutputCsv, WriteReportsFailure) {

@@ -33,7 +33,8 @@ bool append_shortest(std::string& out, double value) {
 
 OutputCsvWriter::OutputCsvWriter(std::FILE* out, OutputFormat format, const OutputPrecision& precision)
     : out_(out), format_(format), precision_(precision) {
-  buffer_.reserve(512);
+  // A row is at most 15 fields of at most 64 characters: formatting never reallocates.
+  buffer_.reserve(kOutputColumns.size() * 72 + 64);
 }
 
 std::string OutputCsvWriter::header() {

@@ -64,7 +64,7 @@ class OutputCsvWriter {
   /// Writes the header (CSV; nothing for JSON lines). False on a write error.
   bool write_header();
   /// Formats one record into an internal buffer; the view is valid until the next call.
-  /// Includes the trailing '\n'.
+  /// Includes the trailing '\n'. Does not allocate (the buffer is reserved at construction).
   std::string_view format(const OutputRecord& record);
   /// Formats and writes one record. False on a write error.
   bool write(const OutputRecord& record);
