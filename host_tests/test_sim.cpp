@@ -161,27 +161,44 @@ TEST(Sim, SpecificForceAtRestIsGravity) {
 
 // The specific force during motion agrees with an independent differentiation of the positions.
 TEST(Sim, SpecificForceMatchesPositions) {
-  for (uint64_t seed : {5ULL, 6ULL}) {
-    const ArmSimulator sim(noise_free(seed));
-    double max_lin_acc = 0.0;
-    for (double t = 4.0; t < 19.0; t += 0.37) {
-      const double d = 5e-3;
-      const PhysicalState s = sim.physical_at(t);
-      const PhysicalState m2 = sim.physical_at(t - 2 * d), m1 = sim.physical_at(t - d);
-      const PhysicalState p1 = sim.physical_at(t + d), p2 = sim.physical_at(t + 2 * d);
-      auto acc = [&](auto member) {
-        return Vec3((-(p2.*member).position_m + 16.0 * (p1.*member).position_m - 30.0 * (s.*member).position_m +
-                     16.0 * (m1.*member).position_m - (m2.*member).position_m) /
-                    (12.0 * d * d));
-      };
-      const Vec3 a_upper = acc(&PhysicalState::upper);
-      const Vec3 a_fore = acc(&PhysicalState::fore);
-      const Vec3 g(0.0, 0.0, kGravity_m_s2);
-      EXPECT_LT((s.upper.acc_m_s2 - s.upper.orientation.conjugate() * (a_upper + g)).norm(), 1e-3);
-      EXPECT_LT((s.fore.acc_m_s2 - s.fore.orientation.conjugate() * (a_fore + g)).norm(), 1e-3);
-      max_lin_acc = std::max(max_lin_acc, a_fore.norm());
+  for (ArmSide side : {ArmSide::right, ArmSide::left}) {
+    for (double speed : {1.0, 2.0}) {
+      for (uint64_t seed : {5ULL, 6ULL}) {
+        SimParams p = noise_free(seed);
+        p.side = side;
+        p.motion.speed = speed;
+        const ArmSimulator sim(p);
+        double max_lin_acc = 0.0;
+        double worst = 0.0;
+        const double d = 5e-3 / speed;
+        const double ramp_end = p.rest_s + p.motion.ramp_s / speed;
+        for (double t = 2.0; t < 19.0; t += 0.037) {
+          // The start ramp is C2 only: its third derivative jumps at both ends, where a difference
+          // quotient (not the analytic value) is off by O(d).
+          if (std::abs(t - p.rest_s) < 2.5 * d || std::abs(t - ramp_end) < 2.5 * d) continue;
+          const PhysicalState s = sim.physical_at(t);
+          const PhysicalState m2 = sim.physical_at(t - 2 * d), m1 = sim.physical_at(t - d);
+          const PhysicalState p1 = sim.physical_at(t + d), p2 = sim.physical_at(t + 2 * d);
+          auto acc = [&](auto member) {
+            return Vec3((-(p2.*member).position_m + 16.0 * (p1.*member).position_m - 30.0 * (s.*member).position_m +
+                         16.0 * (m1.*member).position_m - (m2.*member).position_m) /
+                        (12.0 * d * d));
+          };
+          const Vec3 a_upper = acc(&PhysicalState::upper);
+          const Vec3 a_fore = acc(&PhysicalState::fore);
+          const Vec3 g(0.0, 0.0, kGravity_m_s2);
+          const double err_upper = (s.upper.acc_m_s2 - s.upper.orientation.conjugate() * (a_upper + g)).norm();
+          const double err_fore = (s.fore.acc_m_s2 - s.fore.orientation.conjugate() * (a_fore + g)).norm();
+          worst = std::max({worst, err_upper, err_fore});
+          max_lin_acc = std::max(max_lin_acc, a_fore.norm());
+        }
+        // The 4th-order difference of the positions is itself good to ~1e-5 m/s^2 here.
+        EXPECT_LT(worst, 1e-4) << "seed " << seed << " speed " << speed;
+        std::printf("[ figure ] seed %llu speed %.0f: analytic specific force vs differentiated positions: worst "
+                    "%.2e m/s^2\n", static_cast<unsigned long long>(seed), speed, worst);
+        EXPECT_GT(max_lin_acc, 1.0) << "lever arms should give linear accelerations";
+      }
     }
-    EXPECT_GT(max_lin_acc, 1.0) << "lever arms should give linear accelerations";
   }
 }
 

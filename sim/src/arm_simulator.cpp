@@ -24,17 +24,29 @@ Mat3 rotation(const Vec3& n, double angle_rad) {
 
 // Builds a chain of rotations from its right end: `tail` is the product of every factor to the right
 // of the one being added. For R = H Rot(n, q(t)) T, dR/dt = R [T^T n q']x, so each joint adds
-// T^T n q' to the body-frame angular rate: exact, no numerical differentiation.
+// v q' (v = T^T n) to the body-frame angular rate: exact, no numerical differentiation. Differentiating
+// once more, d(T^T)/dt = -[w_T]x T^T with w_T the tail's own body rate (the sum so far), so each joint
+// adds v q'' - w_T x (v q') to the body-frame angular acceleration.
 struct ChainBuilder {
   Mat3 tail = Mat3::Identity();
-  Vec3 body_rate = Vec3::Zero();
+  Vec3 body_rate = Vec3::Zero();   // [rad/s], in the chain's final (rightmost) frame
+  Vec3 body_accel = Vec3::Zero();  // [rad/s^2], same frame
 
   void constant(const Mat3& c) { tail = c * tail; }
   void joint(const Vec3& axis, const Scalar3& angle) {
-    body_rate += tail.transpose() * (axis * angle.rate);
+    const Vec3 v = tail.transpose() * axis;
+    const Vec3 term = v * angle.rate;
+    body_accel += v * angle.accel - body_rate.cross(term);
+    body_rate += term;
     tail = rotation(axis, angle.value) * tail;
   }
 };
+
+// Acceleration in the parent frame of a point fixed at r in a frame with orientation R, body rate w
+// and body angular acceleration dw: R (dw x r + w x (w x r)).
+Vec3 rigid_point_accel(const Mat3& r_parent, const Vec3& w, const Vec3& dw, const Vec3& r) {
+  return r_parent * (dw.cross(r) + w.cross(w.cross(r)));
+}
 
 // Body frame B (and the upper arm U at zero shoulder angles): x anterior, y up, z to the right.
 // At heading 0 the body faces north, so B -> ENU maps x->north, y->up, z->east.
@@ -142,14 +154,14 @@ std::string validate(const SimParams& p) {
 }
 
 struct ArmSimulator::Pose {
-  Mat3 upper_arm_to_enu = Mat3::Identity();  // R(E<-U)
-  Mat3 forearm_to_upper = Mat3::Identity();  // R(U<-F)
   Mat3 imu1_to_enu = Mat3::Identity();       // R(E<-S1)
   Mat3 imu2_to_enu = Mat3::Identity();       // R(E<-S2)
   Vec3 imu1_rate_rad_s = Vec3::Zero();       // body frame of S1
   Vec3 imu2_rate_rad_s = Vec3::Zero();       // body frame of S2
   Vec3 imu1_position_m = Vec3::Zero();       // ENU
   Vec3 imu2_position_m = Vec3::Zero();       // ENU
+  Vec3 imu1_accel_m_s2 = Vec3::Zero();       // linear acceleration, ENU
+  Vec3 imu2_accel_m_s2 = Vec3::Zero();       // linear acceleration, ENU
   double flexion_offset_rad = 0.0;           // theta_f - zero
   double pronation_offset_rad = 0.0;         // theta_p - zero
 };
@@ -252,8 +264,6 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   }
 
   const Mat3 body0 = body_to_enu_at_heading_zero();
-  const Mat3 imu1_to_upper = model_.mounting_upper.toRotationMatrix();
-  const Mat3 imu2_to_fore = model_.mounting_fore.toRotationMatrix();
 
   // Upper arm in earth: heading about ENU z, then shoulder flexion (about B's z, to the right),
   // abduction (about x, anterior) and humeral rotation (about y, along the humerus).
@@ -264,42 +274,53 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
     c.constant(body0);
     c.joint(Vec3::UnitZ(), heading);
   };
-
-  ChainBuilder c1;
-  c1.constant(imu1_to_upper);
-  add_upper_arm(c1);
-  pose.imu1_to_enu = c1.tail;
-  pose.imu1_rate_rad_s = c1.body_rate;
-
+  ChainBuilder upper_arm;  // R(E<-U), body rate and acceleration in U
+  add_upper_arm(upper_arm);
   // Elbow: R(U<-F) = Rot(a_U, theta_f) * Rot(b_F, theta_p): flexion about a fixed in U, pronation
   // about b fixed in F.
-  ChainBuilder c2;
-  c2.constant(imu2_to_fore);
-  c2.joint(model_.pronation_axis_segment, pronation);
-  c2.joint(model_.flexion_axis_segment, flexion);
-  pose.forearm_to_upper = rotation(model_.flexion_axis_segment, flexion.value) *
-                          rotation(model_.pronation_axis_segment, pronation.value);
-  add_upper_arm(c2);
-  pose.imu2_to_enu = c2.tail;
-  pose.imu2_rate_rad_s = c2.body_rate;
-  pose.upper_arm_to_enu = pose.imu1_to_enu * imu1_to_upper.transpose();
+  ChainBuilder forearm;  // R(E<-F), body rate and acceleration in F
+  forearm.joint(model_.pronation_axis_segment, pronation);
+  forearm.joint(model_.flexion_axis_segment, flexion);
+  add_upper_arm(forearm);
+  ChainBuilder body;  // R(E<-B), body rate and acceleration in B
+  body.constant(body0);
+  body.joint(Vec3::UnitZ(), heading);
+
+  // Sensors are fixed in their segments: R(E<-S) = R(E<-segment) M, rate M^T w.
+  const Mat3 imu1_to_upper = model_.mounting_upper.toRotationMatrix();
+  const Mat3 imu2_to_fore = model_.mounting_fore.toRotationMatrix();
+  pose.imu1_to_enu = upper_arm.tail * imu1_to_upper;
+  pose.imu2_to_enu = forearm.tail * imu2_to_fore;
+  pose.imu1_rate_rad_s = imu1_to_upper.transpose() * upper_arm.body_rate;
+  pose.imu2_rate_rad_s = imu2_to_fore.transpose() * forearm.body_rate;
 
   // Positions: the trunk sways, the shoulder sits on a circle around the trunk's vertical axis.
   Vec3 trunk = model_.trunk_centre_m;
-  for (int i = 0; i < 3; ++i) trunk[i] = ramped(model_.trunk_centre_m[i], 0.0, model_.trunk_sway[i]).value;
+  Vec3 trunk_accel = Vec3::Zero();
+  for (int i = 0; i < 3; ++i) {
+    const Scalar3 c = ramped(model_.trunk_centre_m[i], 0.0, model_.trunk_sway[i]);
+    trunk[i] = c.value;
+    trunk_accel[i] = c.accel;
+  }
   const double side_sign = params_.side == ArmSide::right ? 1.0 : -1.0;
-  const Mat3 body_to_enu = rotation(Vec3::UnitZ(), heading.value) * body0;
-  const Vec3 shoulder = trunk + body_to_enu * Vec3(0.0, 0.45, side_sign * params_.geometry.shoulder_from_trunk_axis_m);
-  const Vec3 elbow = shoulder + pose.upper_arm_to_enu * Vec3(0.0, -params_.geometry.upper_arm_length_m, 0.0);
-  pose.imu1_position_m = shoulder + pose.upper_arm_to_enu * model_.imu1_position_segment_m;
-  pose.imu2_position_m = elbow + pose.upper_arm_to_enu * (pose.forearm_to_upper * model_.imu2_position_segment_m);
-  return pose;
-}
+  const Vec3 shoulder_in_body(0.0, 0.45, side_sign * params_.geometry.shoulder_from_trunk_axis_m);
+  const Vec3 elbow_in_upper(0.0, -params_.geometry.upper_arm_length_m, 0.0);
+  const Vec3 shoulder = trunk + body.tail * shoulder_in_body;
+  const Vec3 elbow = shoulder + upper_arm.tail * elbow_in_upper;
+  pose.imu1_position_m = shoulder + upper_arm.tail * model_.imu1_position_segment_m;
+  pose.imu2_position_m = elbow + forearm.tail * model_.imu2_position_segment_m;
 
-void ArmSimulator::positions_at(double t_s, Vec3& p_upper, Vec3& p_fore) const {
-  const Pose pose = pose_at(t_s);
-  p_upper = pose.imu1_position_m;
-  p_fore = pose.imu2_position_m;
+  // Linear accelerations, analytic: each point's acceleration relative to its segment's origin is a
+  // rigid-body term; the origins chain trunk -> shoulder -> elbow.
+  const Vec3 shoulder_accel =
+      trunk_accel + rigid_point_accel(body.tail, body.body_rate, body.body_accel, shoulder_in_body);
+  pose.imu1_accel_m_s2 = shoulder_accel + rigid_point_accel(upper_arm.tail, upper_arm.body_rate, upper_arm.body_accel,
+                                                            model_.imu1_position_segment_m);
+  const Vec3 elbow_accel =
+      shoulder_accel + rigid_point_accel(upper_arm.tail, upper_arm.body_rate, upper_arm.body_accel, elbow_in_upper);
+  pose.imu2_accel_m_s2 = elbow_accel + rigid_point_accel(forearm.tail, forearm.body_rate, forearm.body_accel,
+                                                         model_.imu2_position_segment_m);
+  return pose;
 }
 
 Vec3 ArmSimulator::field_at(Sensor sensor, double t_s, double& angle_deg) const {
@@ -323,30 +344,14 @@ PhysicalState ArmSimulator::physical_at(double t_s) const {
   st.resting = t_s < params_.rest_s;
   const Pose pose = pose_at(t_s);
 
-  // Linear acceleration by a 4th-order central difference of the positions (h = 1 ms: truncation
-  // ~1e-6 m/s^2 at 4 Hz, rounding ~1e-9 m/s^2); written as differences from p(t) so a still arm gives
-  // exactly zero.
-  constexpr double h = 1e-3;
-  Vec3 u_m2, u_m1, u_p1, u_p2, f_m2, f_m1, f_p1, f_p2;
-  positions_at(t_s - 2.0 * h, u_m2, f_m2);
-  positions_at(t_s - h, u_m1, f_m1);
-  positions_at(t_s + h, u_p1, f_p1);
-  positions_at(t_s + 2.0 * h, u_p2, f_p2);
-  auto second_derivative = [&](const Vec3& p0, const Vec3& m2, const Vec3& m1, const Vec3& p1, const Vec3& p2) {
-    const Vec3 near = (p1 - p0) + (m1 - p0);
-    const Vec3 far = (p2 - p0) + (m2 - p0);
-    return Vec3((16.0 * near - far) / (12.0 * h * h));
-  };
-  const Vec3 acc_upper = second_derivative(pose.imu1_position_m, u_m2, u_m1, u_p1, u_p2);
-  const Vec3 acc_fore = second_derivative(pose.imu2_position_m, f_m2, f_m1, f_p1, f_p2);
   const Vec3 gravity_up(0.0, 0.0, kGravity_m_s2);
 
   st.upper.orientation = Quat(pose.imu1_to_enu).normalized();
   st.fore.orientation = Quat(pose.imu2_to_enu).normalized();
   st.upper.gyr_rad_s = pose.imu1_rate_rad_s;
   st.fore.gyr_rad_s = pose.imu2_rate_rad_s;
-  st.upper.acc_m_s2 = pose.imu1_to_enu.transpose() * (acc_upper + gravity_up);
-  st.fore.acc_m_s2 = pose.imu2_to_enu.transpose() * (acc_fore + gravity_up);
+  st.upper.acc_m_s2 = pose.imu1_to_enu.transpose() * (pose.imu1_accel_m_s2 + gravity_up);
+  st.fore.acc_m_s2 = pose.imu2_to_enu.transpose() * (pose.imu2_accel_m_s2 + gravity_up);
   st.upper.position_m = pose.imu1_position_m;
   st.fore.position_m = pose.imu2_position_m;
   st.upper.mag_uT = pose.imu1_to_enu.transpose() * field_at(Sensor::upper, t_s, st.upper.mag_disturbance_deg);

@@ -171,7 +171,6 @@ class ArmSimulator {
  private:
   struct Pose;
   Pose pose_at(double t_s) const;
-  void positions_at(double t_s, Vec3& p_upper, Vec3& p_fore) const;
   Vec3 field_at(Sensor sensor, double t_s, double& angle_deg) const;
 
   SimParams params_;
