@@ -371,7 +371,7 @@ TEST_F(ReplayCli, SummaryJsonHasTruthSectionsOnlyWithTruth) {
   const std::size_t rate_begin = rate_at + std::string("\"sample_rate_hz\":").size();
   double rate = 0.0;
   std::from_chars(pj.data() + rate_begin, pj.data() + pj.size(), rate);
-  EXPECT_NEAR(rate, 100.0, 1e-6) << pj;
+  EXPECT_EQ(rate, 100.0) << pj;  // 1/median(dt) is 100.000000000002 here: snapped to whole Hz
   for (const char* key : {"\"zero_pose_taken\":", "\"motion_onset_t_s\":", "\"converged_t_s\":",
                           "\"flexion_axis\":", "\"pronation_axis\":", "\"heading\":"}) {
     EXPECT_NE(pj.find(key), std::string::npos) << key << " in " << pj;
@@ -385,6 +385,28 @@ TEST_F(ReplayCli, SummaryJsonHasTruthSectionsOnlyWithTruth) {
   EXPECT_NE(r.err.find("axes within 2 deg: "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("angles, tracking rows: "), std::string::npos) << r.err;
   EXPECT_FALSE(mentions_non_finite(tj)) << tj;
+}
+
+TEST_F(ReplayCli, SampleRateIsTheMedianTimeDifference) {
+  // 285.714 Hz (BROAD's rate) with two dropped samples in the first rows: the median ignores them and
+  // the rate is not snapped to a whole number.
+  std::string text = kHeader + "\n";
+  int k = 0;
+  for (int i = 0; i < 300; ++i) {
+    if (i == 5 || i == 40) ++k;  // a gap of two periods
+    text += shortest((i + k) / 285.714) + ",0.1,0.2,0.3,0,0,9.81,0.1,0.2,0.3,0,0,9.81\n";
+  }
+  const fs::path in = file("rate.csv", text);
+  const Result r = run(q(in) + " -o " + q(dir_ / "o.csv") + " --summary-json " + q(dir_ / "s.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string js = read_file(dir_ / "s.json");
+  const std::string key = "\"sample_rate_hz\":";
+  const std::size_t at = js.find(key);
+  ASSERT_NE(at, std::string::npos) << js;
+  double rate = 0.0;
+  std::from_chars(js.data() + at + key.size(), js.data() + js.size(), rate);
+  EXPECT_NEAR(rate, 285.714, 1e-6) << js;
+  EXPECT_NE(r.err.find("sample rate:      285.714 Hz"), std::string::npos) << r.err;
 }
 
 TEST_F(ReplayCli, HeadingOption) {
