@@ -23,6 +23,16 @@ if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp")
   install(TARGETS elbowd RUNTIME DESTINATION bin)
 endif()
 
+# Deployment files (firmware/deploy): unit, udev rule, sysusers entry, default config. The config
+# goes to /etc/elbowd (CMAKE_INSTALL_FULL_SYSCONFDIR is /etc for the /usr prefix); packaging marks it
+# as a conffile.
+include(GNUInstallDirs)
+set(_deploy "${CMAKE_CURRENT_SOURCE_DIR}/deploy")
+install(FILES "${_deploy}/elbowd.service" DESTINATION lib/systemd/system)
+install(FILES "${_deploy}/60-elbowcal.rules" DESTINATION lib/udev/rules.d)
+install(FILES "${_deploy}/elbowd.sysusers" DESTINATION lib/sysusers.d RENAME elbowd.conf)
+install(FILES "${_deploy}/elbowd.toml" DESTINATION "${CMAKE_INSTALL_FULL_SYSCONFDIR}/elbowd")
+
 # The end-to-end test runs the elbowd and elbow-replay binaries: building it builds them too.
 # (host_tests/ is configured after this directory, hence the deferred call at the end of the project.)
 function(elbowcal_firmware_test_dependencies)

@@ -21,7 +21,12 @@ struct RealtimeParams {
 };
 
 /// Stack size of elbowd's threads [bytes]; small and fixed so mlockall does not pin 8 MB each.
-inline constexpr std::size_t kThreadStackBytes = 512 * 1024;
+/// glibc places static TLS inside this mapping; the sanitizers' per-thread state there is large.
+#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
+inline constexpr std::size_t kThreadStackBytes = 16 * 1024 * 1024;
+#else
+inline constexpr std::size_t kThreadStackBytes = 1024 * 1024;
+#endif
 /// Bytes of stack touched at thread start so the tick never page-faults on it [bytes].
 inline constexpr std::size_t kPrefaultStackBytes = 128 * 1024;
 
