@@ -129,10 +129,21 @@ inline V3<T> rotate(const Q4<T>& q, const V3<T>& v) {
 
 /// One Newton step towards unit norm, for quaternions already within ~1e-3 of unit length:
 /// q *= (3 - |q|^2) / 2. The residual error is quadratic in the deviation; no sqrt, no division.
+/// Farther from unit length (never in normal operation) it falls back to an exact normalisation.
 template <class T>
 inline void renormalize_near_unit(Q4<T>& q, T three, T half) {
   const T n2 = q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z;
-  const T f = (three - n2) * half;
+  const T one = three - half - half - half - half;
+  const T tol = half * half * half * half * half * half * half;  // 2^-7
+  T f;
+  if (n2 > one - tol && n2 < one + tol) {
+    f = (three - n2) * half;
+  } else if (n2 > T{}) {
+    f = one / ScalarTraits<T>::sqrt(n2);
+  } else {
+    q = {one, T{}, T{}, T{}};
+    return;
+  }
   q = {q.w * f, q.x * f, q.y * f, q.z * f};
 }
 
@@ -169,6 +180,7 @@ struct OrientationFilterCoefficients {
   /// 1 / meas_scale: measurement rows and values are divided by a power of two meas_scale so that
   /// the measurement variances fit the fixed-point range [1].
   T bias_meas_unscale{};
+  T rest_meas_gain{};             ///< kBiasScale / meas_scale: gyro [rad/s] -> rest measurement [1]
   /// Cube root of 2 kBiasScale / T: applied three times, turns a correction quaternion component into
   /// a scaled rate [rad/s] while every intermediate stays within the fixed-point range [1/s^(1/3)].
   T rate_scale_cbrt{};
@@ -269,7 +281,11 @@ class OrientationFilter {
     const double r_motion = meas_var(params.bias_sigma_motion_rad_s);
     const double r_rest = meas_var(params.bias_sigma_rest_rad_s);
     double meas_scale = 1.0;
-    while (std::max(r_motion, r_rest) / (meas_scale * meas_scale) > 16.0 && meas_scale < 65536.0) meas_scale *= 2.0;
+    while ((std::max(r_motion, r_rest) / (meas_scale * meas_scale) > 16.0 || kBiasScale / meas_scale > 64.0) &&
+           meas_scale < 65536.0) {
+      meas_scale *= 2.0;
+    }
+    k.rest_meas_gain = c(kBiasScale / meas_scale);
     k.bias_r_motion = c(r_motion / (meas_scale * meas_scale));
     k.bias_r_rest = c(r_rest / (meas_scale * meas_scale));
     k.bias_meas_unscale = c(1.0 / meas_scale);
@@ -425,21 +441,33 @@ class OrientationFilter {
     if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_samples + 1));
     s.acc_samples = inc(s.acc_samples);
     lowpass(s.acc_lp1, acc_i, k_acc);
-    lowpass(s.acc_lp2, s.acc_lp1, k_acc);
+    if (acc_startup) {
+      s.acc_lp2 = s.acc_lp1;  // start-up: the plain running mean (each sample weighs 1/n)
+    } else {
+      lowpass(s.acc_lp2, s.acc_lp1, k_acc);
+    }
 
     // --- Inclination correction: rotate the filtered vector (in E') exactly onto +z.
-    const V a = rotate(s.q_incl, s.acc_lp2);
-    const T a_norm2 = dot(a, a);
+    V a_raw = rotate(s.q_incl, s.acc_lp2);
+    // Above 4 g per axis (only right after start-up) scale by 1/16 so that the square fits fixed point.
+    const T a_max = tmax(tmax(ScalarTraits<T>::abs(a_raw.x), ScalarTraits<T>::abs(a_raw.y)), ScalarTraits<T>::abs(a_raw.z));
+    if (a_max > cst(4.0)) {
+      const T sixteenth = cst(1.0 / 16.0);
+      a_raw = {a_raw.x * sixteenth, a_raw.y * sixteenth, a_raw.z * sixteenth};
+    }
+    const T a_norm2 = dot(a_raw, a_raw);
     Q corr{one, T{}, T{}, T{}};
     bool have_corr = false;
     if (a_norm2 > cst(1e-4)) {  // |a| > 0.01 g (free fall or zero input: no information)
-      const T a_norm = ScalarTraits<T>::sqrt(a_norm2);
-      // Shortest arc a -> z: (|a| + a_z, a_y, -a_x, 0), norm^2 = 2 |a| (|a| + a_z).
-      T w = a_norm + a.z;
+      // Unit vector first: |a| may be up to ~16 g right after start-up, and squares must fit.
+      const T a_inv = one / ScalarTraits<T>::sqrt(a_norm2);
+      const V a{a_raw.x * a_inv, a_raw.y * a_inv, a_raw.z * a_inv};
+      // Shortest arc a -> z: (1 + a_z, a_y, -a_x, 0), norm^2 = 2 (1 + a_z).
+      T w = one + a.z;
       T qx = a.y;
       T qy = -a.x;
-      T n2 = (a_norm + a_norm) * w;
-      if (w < a_norm * cst(1e-6)) {  // upside down: any horizontal axis; take x
+      T n2 = w + w;
+      if (w < cst(1e-6)) {  // upside down: any horizontal axis; take x
         w = T{};
         qx = one;
         qy = T{};
@@ -497,7 +525,7 @@ class OrientationFilter {
     }
     if (params_.rest_bias_estimation && s.resting) {
       const T u = k.bias_meas_unscale;
-      const T scale = cst(kBiasScale) * u;
+      const T scale = k.rest_meas_gain;
       bias_measurement(V{u, T{}, T{}}, s.rest_gyr_lp.x * scale, k.bias_r_rest);
       bias_measurement(V{T{}, u, T{}}, s.rest_gyr_lp.y * scale, k.bias_r_rest);
       bias_measurement(V{T{}, T{}, u}, s.rest_gyr_lp.z * scale, k.bias_r_rest);
@@ -564,7 +592,15 @@ class OrientationFilter {
       lowpass(s.mag_norm_lp, norm, k.k_mag_current);
       lowpass(s.mag_dip_lp, sin_dip, k.k_mag_current);
     }
-    if (params_.mag_disturbance_rejection) {
+    if (s.acc_samples <= k.acc_init_samples) {
+      // Inclination still converging: norm and dip in E' are not yet meaningful, so the reference is
+      // only taken once the accelerometer start-up is over. Until then the field is trusted.
+      s.mag_ref_norm = s.mag_cand_norm = s.mag_norm_lp;
+      s.mag_ref_dip = s.mag_cand_dip = s.mag_dip_lp;
+      s.mag_disturbed = false;
+      s.mag_undisturbed_samples = 0;
+      s.mag_cand_samples = 0;
+    } else if (params_.mag_disturbance_rejection) {
       const bool close_to_ref =
           ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_ref_norm) < k.mag_norm_th * s.mag_ref_norm &&
           ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_ref_dip) < k.mag_dip_th;
