@@ -27,8 +27,6 @@ constexpr int kExitUsage = 2;
 
 /// Rows read ahead to estimate the sample rate (median of up to kRateProbeRows-1 differences).
 constexpr std::size_t kRateProbeRows = 101;
-/// Relative distance from a whole number of Hz within which the estimated rate is rounded to it [1].
-constexpr double kRateSnapRelative = 1e-9;
 /// Used when the recording has fewer than two finite timestamps [Hz].
 constexpr double kDefaultSampleRate_hz = 100.0;
 /// Axis error threshold for "axes within truth" [deg].
@@ -485,16 +483,9 @@ int Replay::run() {
     }
   }
   rate_differences_ = differences.size();
-  if (!differences.empty()) {
-    sample_rate_hz_ = 1.0 / median(differences);
-    // Decimal timestamps carry representation noise (0.01 s differences give 99.9999999999998 Hz);
-    // a rate within kRateSnapRelative of a whole number of Hz is that number, so a replay of an
-    // elbowd raw log runs the tracker with exactly the device's 100 Hz and reproduces its bits.
-    const double whole_hz = std::round(sample_rate_hz_);
-    if (whole_hz >= 1.0 && std::abs(sample_rate_hz_ - whole_hz) <= kRateSnapRelative * whole_hz) {
-      sample_rate_hz_ = whole_hz;
-    }
-  }
+  // Exactly 1 / median, no rounding: elbowd's raw log steps t by kTickStep_s (firmware/pairing.hpp),
+  // chosen so that this gives exactly the rate elbowd gave its tracker (bit-identical replay).
+  if (!differences.empty()) sample_rate_hz_ = 1.0 / median(differences);
 
   TrackerParams params;
   params.sample_rate_hz = sample_rate_hz_;
