@@ -26,7 +26,7 @@ Lis3mdlModel::Lis3mdlModel(const hal::MonotonicClock& clock, const Lis3mdlModelP
 }
 
 void Lis3mdlModel::load_defaults() {
-  // Power-on values [DS Table 17]: CTRL_REG1 0x10, CTRL_REG3 0x03 (power-down), INT_CFG 0xE8.
+  // Power-on values [DS Register mapping]: CTRL_REG1 0x10, CTRL_REG3 0x03 (power-down), INT_CFG 0xE8.
   regs_[kWho] = params_.who_am_i;
   regs_[kReg1] = 0x10;
   regs_[kReg3] = 0x03;
@@ -67,7 +67,7 @@ void Lis3mdlModel::on_time(int64_t now_ns) {
 }
 
 void Lis3mdlModel::update_odr() {
-  static constexpr double kFast[] = {1000.0, 560.0, 300.0, 155.0};  // by OM [DS Table 22]
+  static constexpr double kFast[] = {1000.0, 560.0, 300.0, 155.0};  // by OM [DS RD CTRL_REG1 (20h)]
   static constexpr double kDo[] = {0.625, 1.25, 2.5, 5.0, 10.0, 20.0, 40.0, 80.0};
   const uint8_t md = regs_[kReg3] & 0x03;
   if (md == 0x02 || md == 0x03) {
@@ -102,7 +102,7 @@ void Lis3mdlModel::generate_sample(int64_t t_ns) {
   const bool bdu = (regs_[kReg5] & kBdu) != 0;
   for (int pair = 0; pair < 4; ++pair)
     if (pending_[pair] && !(bdu && held_[pair])) publish(pair);
-  // Single-conversion mode: one sample, then power-down [DS 8.4].
+  // Single-conversion mode: one sample, then power-down [DS RD CTRL_REG3 (22h)].
   if ((regs_[kReg3] & 0x03) == 0x01) {
     regs_[kReg3] |= 0x03;
     update_odr();
@@ -145,12 +145,12 @@ void Lis3mdlModel::on_read_done() {
 
 bool Lis3mdlModel::decode_address(uint8_t sub_address, uint8_t& first, bool& increment) const {
   if (bus_.bus_kind == hal::BusKind::i2c) {
-    first = sub_address & 0x7F;  // MSB: auto-increment [DS 5.1.1]
+    first = sub_address & 0x7F;  // MSB: auto-increment [DS I2C serial interface]
     increment = (sub_address & 0x80) != 0;
     return true;
   }
   if (sub_address & 0x80) return false;  // the SPI bus adds RW itself
-  first = sub_address & 0x3F;            // bit 0x40 = MS: auto-increment [DS 5.2]
+  first = sub_address & 0x3F;            // bit 0x40 = MS: auto-increment [DS SPI bus interface]
   increment = (sub_address & 0x40) != 0;
   return true;
 }

@@ -14,7 +14,7 @@ constexpr uint8_t kXlda = 0x01, kGda = 0x02, kTda = 0x04;
 constexpr double kGravity = 9.80665;               // the datasheet's g
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 
-// ODR code 1..10 [DS 9.12 Table 52 / 9.13 Table 55], high-performance rates.
+// ODR code 1..10 [DS RD CTRL1_XL (10h), CTRL2_G (11h): ODR tables], high-performance rates.
 double odr_from_code(uint8_t code) {
   static constexpr double kRates[] = {0.0, 12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1666.0, 3332.0, 6664.0};
   if (code <= 10) return kRates[code];
@@ -36,7 +36,7 @@ Lsm6dsoModel::Lsm6dsoModel(const hal::MonotonicClock& clock, const Lsm6dsoModelP
 }
 
 void Lsm6dsoModel::load_defaults() {
-  // Power-on values [DS Table 20]: PIN_CTRL 0x3F, CTRL3_C 0x04 (IF_INC), CTRL9_XL 0xE0, others 0.
+  // Power-on values [DS Registers address map]: PIN_CTRL 0x3F, CTRL3_C 0x04 (IF_INC), CTRL9_XL 0xE0, others 0.
   regs_[kPinCtrl] = 0x3F;
   regs_[kWho] = params_.who_am_i;
   regs_[kCtrl3] = kIfInc;
