@@ -300,3 +300,20 @@ TEST(FirmwareE2E, CheckConfigExitCodes) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(FirmwareE2E, MissingBusIsAClearErrorNotACrash) {
+  // The shipped config on a host without the Pi's I2C bus: elbowd must name the device and exit 1.
+  if (exists("/dev/i2c-1")) GTEST_SKIP() << "/dev/i2c-1 exists: this host has real hardware";
+  TempDir dir;
+  const int rc = run({kElbowd, "--config", std::string(ELBOWCAL_SOURCE_DIR) + "/firmware/deploy/elbowd.toml",
+                      "--duration", "1", "--no-raw-log", "--no-realtime"},
+                     dir / "out.txt", dir / "err.txt", 30);
+  EXPECT_EQ(rc, 1);
+  const std::string err = read_file(dir / "err.txt");
+  EXPECT_NE(err.find("/dev/i2c-1"), std::string::npos) << err;
+  EXPECT_NE(err.find("upper"), std::string::npos) << err;
+}
+
+}  // namespace
