@@ -440,6 +440,104 @@ TEST(Sim, MotionStartsSmoothly) {
   }
 }
 
+SimParams with_phase(uint64_t seed, PhaseKind kind, double start_s, double duration_s) {
+  SimParams p = noise_free(seed, 30.0);
+  p.motion.phases[0].kind = kind;
+  p.motion.phases[0].start_s = start_s;
+  p.motion.phases[0].duration_s = duration_s;
+  p.motion.phases[0].edge_s = 1.0;
+  p.motion.phase_count = 1;
+  return p;
+}
+
+TEST(Sim, StillPhaseHoldsEverythingStillThenResumes) {
+  for (uint64_t seed : {101ULL, 102ULL, 103ULL}) {
+    const SimParams p = with_phase(seed, PhaseKind::still, 10.0, 6.0);
+    ASSERT_TRUE(validate(p).empty()) << validate(p);
+    const ArmSimulator sim(p);
+    const ArmSimulator base(noise_free(seed, 30.0));
+    const PhysicalState held = sim.physical_at(11.0);
+    for (double t = 0.0; t < 30.0; t += 0.05) {
+      const PhysicalState s = sim.physical_at(t);
+      if (t > 11.0 && t < 15.0) {
+        EXPECT_TRUE(s.still) << t;
+        for (const SensorTruth* st : {&s.upper, &s.fore}) {
+          EXPECT_EQ(st->gyr_rad_s.norm(), 0.0) << t;
+          const Vec3 gravity = st->orientation.conjugate() * Vec3(0.0, 0.0, kGravity_m_s2);
+          EXPECT_LT((st->acc_m_s2 - gravity).norm(), 1e-12) << t;
+        }
+        EXPECT_EQ(s.flexion_true_deg, held.flexion_true_deg);
+        EXPECT_EQ(s.pronation_true_deg, held.pronation_true_deg);
+      } else if (t > 3.0 && (t < 10.0 || t > 16.0)) {
+        EXPECT_FALSE(s.still) << t;
+      }
+      // Before: the undisturbed motion; after: the same motion, 5 s (duration - edge) later.
+      const double base_t = t < 10.0 ? t : t > 16.0 ? t - 5.0 : -1.0;
+      if (base_t >= 0.0) {
+        const PhysicalState b = base.physical_at(base_t);
+        EXPECT_NEAR(s.flexion_true_deg, b.flexion_true_deg, 1e-9) << t;
+        EXPECT_NEAR(s.pronation_true_deg, b.pronation_true_deg, 1e-9) << t;
+        EXPECT_LT(angle_deg(s.fore.orientation, b.fore.orientation), 1e-9) << t;
+        EXPECT_LT((s.fore.gyr_rad_s - b.fore.gyr_rad_s).norm(), 1e-9) << t;
+        EXPECT_LT((s.upper.acc_m_s2 - b.upper.acc_m_s2).norm(), 1e-9) << t;
+      }
+    }
+  }
+}
+
+TEST(Sim, SingleAxisPhasesMoveAboutOneAxisOnly) {
+  for (PhaseKind kind : {PhaseKind::flexion_only, PhaseKind::pronation_only}) {
+    for (uint64_t seed : {111ULL, 112ULL, 113ULL}) {
+      const SimParams p = with_phase(seed, kind, 8.0, 8.0);
+      ASSERT_TRUE(validate(p).empty()) << validate(p);
+      const ArmSimulator sim(p);
+      const Vec3 a = sim.flexion_axis_imu1();
+      const Vec3 b = sim.pronation_axis_imu2();
+      const PhysicalState held = sim.physical_at(9.0);
+      double max_rel_rate = 0.0;
+      double max_arm_rate = 0.0;
+      for (double t = 9.0; t < 15.0; t += 0.03) {
+        const PhysicalState s = sim.physical_at(t);
+        const Mat3 r12 = (s.upper.orientation.conjugate() * s.fore.orientation).toRotationMatrix();
+        const Vec3 w_rel = -s.upper.gyr_rad_s + r12 * s.fore.gyr_rad_s;
+        const Vec3 axis = kind == PhaseKind::flexion_only ? a : Vec3(r12 * b);
+        EXPECT_LT(w_rel.cross(axis).norm(), 1e-9) << "t " << t;
+        max_rel_rate = std::max(max_rel_rate, w_rel.norm());
+        max_arm_rate = std::max(max_arm_rate, s.upper.gyr_rad_s.norm());
+        if (kind == PhaseKind::flexion_only) {
+          EXPECT_EQ(s.pronation_true_deg, held.pronation_true_deg);
+        } else {
+          EXPECT_EQ(s.flexion_true_deg, held.flexion_true_deg);
+        }
+        EXPECT_FALSE(s.still);
+      }
+      EXPECT_GT(max_rel_rate, 1.0) << "the free axis keeps moving near 1 Hz";
+      EXPECT_GT(max_arm_rate, 0.05) << "the upper arm keeps moving";
+    }
+  }
+}
+
+TEST(Sim, PhasesKeepMotionSmoothAndTwoDof) {
+  for (PhaseKind kind : {PhaseKind::still, PhaseKind::flexion_only, PhaseKind::pronation_only}) {
+    const SimParams p = with_phase(121, kind, 8.0, 6.0);
+    const ArmSimulator sim(p);
+    const Vec3 a = sim.flexion_axis_imu1();
+    const Vec3 b = sim.pronation_axis_imu2();
+    PhysicalState prev = sim.physical_at(7.0);
+    for (double t = 7.001; t < 16.0; t += 1e-3) {
+      const PhysicalState s = sim.physical_at(t);
+      // Per 1 ms step: below 120 rad/s^2 and 500 m/s^3; a stop without the smooth edge would jump by
+      // several rad/s.
+      EXPECT_LT((s.fore.gyr_rad_s - prev.fore.gyr_rad_s).norm(), 0.12) << to_string(kind) << " t " << t;
+      EXPECT_LT((s.fore.acc_m_s2 - prev.fore.acc_m_s2).norm(), 0.5) << to_string(kind) << " t " << t;
+      const Mat3 r12 = (s.upper.orientation.conjugate() * s.fore.orientation).toRotationMatrix();
+      const Vec3 w_rel = -s.upper.gyr_rad_s + r12 * s.fore.gyr_rad_s;
+      EXPECT_LT(std::abs(w_rel.dot(a.cross(r12 * b).normalized())), 1e-9);
+      prev = s;
+    }
+  }
+}
+
 TEST(Sim, ValidateRejectsBadParameters) {
   auto rejected = [](auto edit) {
     SimParams p;
@@ -464,6 +562,19 @@ TEST(Sim, ValidateRejectsBadParameters) {
     p.mag_disturbances[0].duration_s = 5.0;
     p.mag_disturbances[0].angle_deg = 400.0;
   }));
+  EXPECT_TRUE(rejected([](SimParams& p) {  // during the start ramp
+    p.motion.phase_count = 1;
+    p.motion.phases[0].start_s = 3.5;
+    p.motion.phases[0].duration_s = 2.0;
+  }));
+  EXPECT_TRUE(rejected([](SimParams& p) {  // overlapping
+    p.motion.phase_count = 2;
+    p.motion.phases[0].start_s = 10.0;
+    p.motion.phases[0].duration_s = 5.0;
+    p.motion.phases[1].start_s = 14.0;
+    p.motion.phases[1].duration_s = 5.0;
+  }));
+  EXPECT_TRUE(rejected([](SimParams& p) { p.motion.phase_count = kMaxMotionPhases + 1; }));
   EXPECT_NE(validate([] { SimParams p; p.rate_hz = 0.5; return p; }()).find("rate_hz"), std::string::npos);
   EXPECT_TRUE(validate(SimParams{}).empty());
 }

@@ -128,6 +128,10 @@ TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
       {"-o " + path("x.csv") + " --frobnicate", "unknown option '--frobnicate'"},
       {"-o " + path("x.csv") + " --no-mag=1", "--no-mag"},
       {"-o " + path("x.csv") + " --duration", "missing value"},
+      {"-o " + path("x.csv") + " --phase still:2:3", "must start after the start ramp"},
+      {"-o " + path("x.csv") + " --phase frozen:10:3", "'frozen'"},
+      {"-o " + path("x.csv") + " --phase still:10", "START:DURATION"},
+      {"-o " + path("x.csv") + " --phase still:10:5 --phase flexion-only:12:5", "overlap"},
   };
   for (const Case& c : cases) {
     EXPECT_EQ(run(c.args), 2) << c.args;
@@ -145,6 +149,14 @@ TEST_F(SimCliTest, MagDisturbanceIsRecordedInTheHeader) {
   EXPECT_NE(text.find("# mag_disturbance=fore:2:8:40:up"), std::string::npos);
   EXPECT_NE(text.find("# mag_disturbance=upper:1:3:-20:east"), std::string::npos);
   EXPECT_NE(err().find("mag disturbance at fore"), std::string::npos) << err();
+}
+
+TEST_F(SimCliTest, PhasesAreRecordedInTheHeader) {
+  ASSERT_EQ(run("-o " + path("p.csv") + " --duration 30 --phase still:8:4 --phase flexion-only:15:6"), 0) << err();
+  const std::string text = slurp(path("p.csv"));
+  EXPECT_NE(text.find("# phase=still:8:4"), std::string::npos);
+  EXPECT_NE(text.find("# phase=flexion-only:15:6"), std::string::npos);
+  EXPECT_NE(err().find("phase still: 8..12 s"), std::string::npos) << err();
 }
 
 }  // namespace

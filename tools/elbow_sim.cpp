@@ -39,6 +39,9 @@ constexpr const char* kUsage =
     "  --mag-disturbance upper|fore:START:DURATION:ANGLE_DEG[:up|east|north]\n"
     "                           rotate the field seen at one sensor by ANGLE_DEG about an ENU axis\n"
     "                           (default up: a pure heading error), smooth 1 s edges; repeatable (max 4)\n"
+    "  --phase still|flexion-only|pronation-only:START:DURATION\n"
+    "                           pause all motion, or the pronation, or the flexion, inside the window\n"
+    "                           (smooth 1 s edges; after the start ramp); repeatable (max 4)\n"
     "  -h, --help               this text\n";
 
 struct CliError {
@@ -115,6 +118,35 @@ MagDisturbance parse_disturbance(const std::string& value) {
     }
   }
   return d;
+}
+
+elbowcal::sim::MotionPhase parse_phase(const std::string& value) {
+  const std::string opt = "--phase";
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t colon = value.find(':', start);
+    parts.push_back(value.substr(start, colon == std::string::npos ? std::string::npos : colon - start));
+    if (colon == std::string::npos) break;
+    start = colon + 1;
+  }
+  if (parts.size() != 3) {
+    throw CliError{opt + ": expected still|flexion-only|pronation-only:START:DURATION, got '" + value + "'"};
+  }
+  elbowcal::sim::MotionPhase ph;
+  if (parts[0] == "still") {
+    ph.kind = elbowcal::sim::PhaseKind::still;
+  } else if (parts[0] == "flexion-only") {
+    ph.kind = elbowcal::sim::PhaseKind::flexion_only;
+  } else if (parts[0] == "pronation-only") {
+    ph.kind = elbowcal::sim::PhaseKind::pronation_only;
+  } else {
+    throw CliError{opt + ": kind must be still, flexion-only or pronation-only, got '" + parts[0] + "'"};
+  }
+  ph.start_s = number(opt + " START", parts[1], 0.0, 1e6, false);
+  ph.duration_s = number(opt + " DURATION", parts[2], 0.0, 1e6, true);
+  ph.edge_s = 1.0;
+  return ph;
 }
 
 const char* axis_name(const elbowcal::Vec3& a) {
@@ -203,6 +235,11 @@ Options parse(int argc, char** argv, bool& help) {
         throw CliError{name + ": at most " + std::to_string(elbowcal::sim::kMaxMagDisturbances) + " disturbances"};
       }
       p.mag_disturbances[p.mag_disturbance_count++] = parse_disturbance(value());
+    } else if (name == "--phase") {
+      if (p.motion.phase_count >= elbowcal::sim::kMaxMotionPhases) {
+        throw CliError{name + ": at most " + std::to_string(elbowcal::sim::kMaxMotionPhases) + " phases"};
+      }
+      p.motion.phases[p.motion.phase_count++] = parse_phase(value());
     } else if (!name.empty() && name[0] == '-' && name != "-") {
       throw CliError{"unknown option '" + name + "'"};
     } else {
@@ -230,6 +267,11 @@ std::vector<std::string> header_comments(const SimParams& p, const ArmSimulator&
     const MagDisturbance& d = p.mag_disturbances[i];
     c.push_back(std::string("mag_disturbance=") + elbowcal::sim::to_string(d.sensor) + ":" + fmt("%g", d.start_s) +
                 ":" + fmt("%g", d.duration_s) + ":" + fmt("%g", d.angle_deg) + ":" + axis_name(d.axis_enu));
+  }
+  for (std::size_t i = 0; i < p.motion.phase_count; ++i) {
+    const elbowcal::sim::MotionPhase& ph = p.motion.phases[i];
+    c.push_back(std::string("phase=") + elbowcal::sim::to_string(ph.kind) + ":" + fmt("%g", ph.start_s) + ":" +
+                fmt("%g", ph.duration_s));
   }
   c.push_back("zero_pose flexion_joint_deg=" + fmt("%.3f", sim.model().flexion_zero_rad * kDegPerRad) +
               " pronation_joint_deg=" + fmt("%.3f", sim.model().pronation_zero_rad * kDegPerRad));
@@ -288,13 +330,19 @@ int main(int argc, char** argv) {
                p.side == elbowcal::ArmSide::right ? "right" : "left", p.motion.speed, p.rest_s);
   std::fprintf(stderr, "  true flexion axis (IMU1):   %s\n", vec_text(sim.flexion_axis_imu1()).c_str());
   std::fprintf(stderr, "  true pronation axis (IMU2): %s\n", vec_text(sim.pronation_axis_imu2()).c_str());
-  std::fprintf(stderr, "  gyro bias IMU1 %s deg/s, IMU2 %s deg/s\n",
+  std::fprintf(stderr, "  gyro bias%s IMU1 %s deg/s, IMU2 %s deg/s\n",
+               p.noise.gyro_bias_walk_rad_s_sqrt_s > 0.0 ? " (at the end; random walk on)" : "",
                vec_text(sim.noise_upper().gyro_bias_rad_s(), kDegPerRad).c_str(),
                vec_text(sim.noise_fore().gyro_bias_rad_s(), kDegPerRad).c_str());
   for (std::size_t i = 0; i < p.mag_disturbance_count; ++i) {
     const MagDisturbance& d = p.mag_disturbances[i];
     std::fprintf(stderr, "  mag disturbance at %s: %g..%g s, %g deg about %s\n", elbowcal::sim::to_string(d.sensor),
                  d.start_s, d.start_s + d.duration_s, d.angle_deg, axis_name(d.axis_enu));
+  }
+  for (std::size_t i = 0; i < p.motion.phase_count; ++i) {
+    const elbowcal::sim::MotionPhase& ph = p.motion.phases[i];
+    std::fprintf(stderr, "  phase %s: %g..%g s\n", elbowcal::sim::to_string(ph.kind), ph.start_s,
+                 ph.start_s + ph.duration_s);
   }
   return 0;
 }

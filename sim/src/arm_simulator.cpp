@@ -88,6 +88,15 @@ Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
 
 const char* to_string(Sensor s) { return s == Sensor::upper ? "upper" : "fore"; }
 
+const char* to_string(PhaseKind k) {
+  switch (k) {
+    case PhaseKind::still: return "still";
+    case PhaseKind::flexion_only: return "flexion-only";
+    case PhaseKind::pronation_only: return "pronation-only";
+  }
+  return "?";
+}
+
 std::string validate(const SimParams& p) {
   std::ostringstream err;
   if (!finite_pos(p.duration_s) || p.duration_s > 1e6) {
@@ -139,6 +148,25 @@ std::string validate(const SimParams& p) {
         err << "motion ranges must have min <= max";
       }
     }
+    if (err.tellp() == 0 && m.phase_count > kMaxMotionPhases) {
+      err << "at most " << kMaxMotionPhases << " motion phases, got " << m.phase_count;
+    }
+    const double motion_on_s = p.rest_s + m.ramp_s / m.speed;
+    for (std::size_t i = 0; err.tellp() == 0 && i < m.phase_count && i < kMaxMotionPhases; ++i) {
+      const MotionPhase& ph = m.phases[i];
+      if (!finite_nonneg(ph.start_s) || !finite_pos(ph.duration_s) || !finite_nonneg(ph.edge_s)) {
+        err << "motion phase " << i + 1 << ": start_s >= 0, duration_s > 0 and edge_s >= 0 required";
+      } else if (ph.start_s < motion_on_s) {
+        err << "motion phase " << i + 1 << ": must start after the start ramp, at or after " << motion_on_s
+            << " s, got " << ph.start_s;
+      }
+      for (std::size_t j = 0; err.tellp() == 0 && j < i; ++j) {
+        const MotionPhase& q = m.phases[j];
+        if (ph.start_s < q.start_s + q.duration_s && q.start_s < ph.start_s + ph.duration_s) {
+          err << "motion phases " << j + 1 << " and " << i + 1 << " overlap";
+        }
+      }
+    }
     for (std::size_t i = 0; err.tellp() == 0 && i < p.mag_disturbance_count; ++i) {
       const MagDisturbance& d = p.mag_disturbances[i];
       if (!finite_nonneg(d.start_s) || !finite_pos(d.duration_s) || !finite_nonneg(d.edge_s)) {
@@ -164,6 +192,7 @@ struct ArmSimulator::Pose {
   Vec3 imu2_accel_m_s2 = Vec3::Zero();       // linear acceleration, ENU
   double flexion_offset_rad = 0.0;           // theta_f - zero
   double pronation_offset_rad = 0.0;         // theta_p - zero
+  bool still = false;                        // no coordinate moves
 };
 
 ArmSimulator::ArmSimulator(const SimParams& params)
@@ -235,27 +264,50 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   const double tau = t_s - params_.rest_s;  // time since motion onset
   const Scalar3 ramp = smooth_ramp(tau, m.ramp_s / speed);
 
-  // q(t) = zero + ramp(tau) * motion(tau): C2 at the onset because ramp, ramp' and ramp'' vanish there.
-  auto ramped = [&](double zero, double mean, const MultiSine& motion) {
+  Pose pose;
+  // Motion time of each coordinate group: tau minus the time paused by the phases that stop it
+  // (s' = 1 - window, s'' = -window').
+  Scalar3 arm_time{tau, 1.0, 0.0};
+  Scalar3 flexion_time = arm_time;
+  Scalar3 pronation_time = arm_time;
+  for (std::size_t i = 0; i < m.phase_count && i < kMaxMotionPhases; ++i) {
+    const MotionPhase& ph = m.phases[i];
+    const Scalar3 paused = smooth_window_integral(t_s, ph.start_s, ph.duration_s, ph.edge_s);
+    auto pause = [&](Scalar3& time) {
+      time.value -= paused.value;
+      time.rate -= paused.rate;
+      time.accel -= paused.accel;
+    };
+    if (ph.kind == PhaseKind::still) pause(arm_time);
+    if (ph.kind != PhaseKind::flexion_only) pause(flexion_time);
+    if (ph.kind != PhaseKind::pronation_only) pause(pronation_time);
+  }
+
+  // q(t) = zero + ramp(tau) * (mean + motion(s(t))): C2 at the onset because ramp, ramp' and ramp''
+  // vanish there; the chain rule through s(t) gives the rates.
+  auto ramped = [&](double zero, double mean, const MultiSine& motion, const Scalar3& time) {
     Scalar3 out;
     out.value = zero;
     if (ramp.value == 0.0) return out;
-    const Scalar3 s = motion.at(tau, speed);
-    const double v = mean + s.value;
+    const Scalar3 ms = motion.at(time.value, speed);
+    const double v = mean + ms.value;
+    const double v_rate = ms.rate * time.rate;
+    const double v_accel = ms.accel * time.rate * time.rate + ms.rate * time.accel;
     out.value = zero + ramp.value * v;
-    out.rate = ramp.rate * v + ramp.value * s.rate;
-    out.accel = ramp.accel * v + 2.0 * ramp.rate * s.rate + ramp.value * s.accel;
+    out.rate = ramp.rate * v + ramp.value * v_rate;
+    out.accel = ramp.accel * v + 2.0 * ramp.rate * v_rate + ramp.value * v_accel;
     return out;
   };
 
-  const Scalar3 heading = ramped(model_.heading_zero_rad, 0.0, model_.heading);
-  const Scalar3 sh_flex = ramped(model_.shoulder_zero_rad[0], 0.0, model_.shoulder[0]);
-  const Scalar3 sh_abd = ramped(model_.shoulder_zero_rad[1], 0.0, model_.shoulder[1]);
-  const Scalar3 sh_rot = ramped(model_.shoulder_zero_rad[2], 0.0, model_.shoulder[2]);
-  const Scalar3 flexion = ramped(model_.flexion_zero_rad, model_.flexion_mean_rad, model_.flexion);
-  const Scalar3 pronation = ramped(model_.pronation_zero_rad, 0.0, model_.pronation);
+  const Scalar3 heading = ramped(model_.heading_zero_rad, 0.0, model_.heading, arm_time);
+  const Scalar3 sh_flex = ramped(model_.shoulder_zero_rad[0], 0.0, model_.shoulder[0], arm_time);
+  const Scalar3 sh_abd = ramped(model_.shoulder_zero_rad[1], 0.0, model_.shoulder[1], arm_time);
+  const Scalar3 sh_rot = ramped(model_.shoulder_zero_rad[2], 0.0, model_.shoulder[2], arm_time);
+  const Scalar3 flexion = ramped(model_.flexion_zero_rad, model_.flexion_mean_rad, model_.flexion, flexion_time);
+  const Scalar3 pronation = ramped(model_.pronation_zero_rad, 0.0, model_.pronation, pronation_time);
+  pose.still = ramp.value == 0.0 ||
+               (arm_time.rate == 0.0 && flexion_time.rate == 0.0 && pronation_time.rate == 0.0 && ramp.rate == 0.0);
 
-  Pose pose;
   pose.flexion_offset_rad = flexion.value - model_.flexion_zero_rad;
   pose.pronation_offset_rad = pronation.value - model_.pronation_zero_rad;
   if (ramp.value == 0.0) {
@@ -298,7 +350,7 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   Vec3 trunk = model_.trunk_centre_m;
   Vec3 trunk_accel = Vec3::Zero();
   for (int i = 0; i < 3; ++i) {
-    const Scalar3 c = ramped(model_.trunk_centre_m[i], 0.0, model_.trunk_sway[i]);
+    const Scalar3 c = ramped(model_.trunk_centre_m[i], 0.0, model_.trunk_sway[i], arm_time);
     trunk[i] = c.value;
     trunk_accel[i] = c.accel;
   }
@@ -343,6 +395,7 @@ PhysicalState ArmSimulator::physical_at(double t_s) const {
   st.t_s = t_s;
   st.resting = t_s < params_.rest_s;
   const Pose pose = pose_at(t_s);
+  st.still = pose.still;
 
   const Vec3 gravity_up(0.0, 0.0, kGravity_m_s2);
 

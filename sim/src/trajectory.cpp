@@ -36,6 +36,38 @@ double smooth_window(double t_s, double start_s, double duration_s, double edge_
   return std::min(rise, fall);
 }
 
+Scalar3 smooth_window_integral(double t_s, double start_s, double duration_s, double edge_s) {
+  Scalar3 out;
+  if (duration_s <= 0.0) return out;
+  const double edge = std::max(0.0, std::min(edge_s, 0.5 * duration_s));
+  const double rel = t_s - start_s;
+  // Integral of the quintic smoothstep from 0 to x: 2.5 x^4 - 3 x^5 + x^6 (= 1/2 at x = 1).
+  auto step_integral = [](double x) { return x * x * x * x * (2.5 - 3.0 * x + x * x); };
+  if (rel <= 0.0) return out;
+  if (rel >= duration_s) {
+    out.value = duration_s - edge;
+    return out;
+  }
+  if (edge > 0.0 && rel < edge) {
+    const Scalar3 w = smooth_ramp(rel, edge);
+    out.value = edge * step_integral(rel / edge);
+    out.rate = w.value;
+    out.accel = w.rate;
+    return out;
+  }
+  const double to_end = duration_s - rel;
+  if (edge > 0.0 && to_end < edge) {
+    const Scalar3 w = smooth_ramp(to_end, edge);
+    out.value = (duration_s - edge) - edge * step_integral(to_end / edge);
+    out.rate = w.value;
+    out.accel = -w.rate;
+    return out;
+  }
+  out.value = 0.5 * edge + (rel - edge);
+  out.rate = 1.0;
+  return out;
+}
+
 Scalar3 MultiSine::at(double t_s, double speed) const {
   Scalar3 out;
   for (std::size_t k = 0; k < terms && k < kMaxTerms; ++k) {

@@ -38,6 +38,26 @@ struct MagDisturbance {
   Vec3 axis_enu = Vec3::UnitZ();    ///< rotation axis in ENU; default vertical = a pure heading error
 };
 
+/// A phase of restricted motion after the start (for tests of the estimator's hold logic).
+enum class PhaseKind : uint8_t {
+  still,           ///< everything pauses: both segments (and the trunk) still, in whatever pose
+  flexion_only,    ///< pronation pauses: the relative motion is about the flexion axis only
+  pronation_only,  ///< flexion pauses: the relative motion is about the pronation axis only
+};
+const char* to_string(PhaseKind k);
+
+/// The paused coordinates' motion time stands still inside [start_s, start_s + duration_s], with
+/// smooth edges; afterwards they resume exactly where they stopped (the trajectory is time-shifted by
+/// duration_s - edge_s), so every coordinate stays C2.
+struct MotionPhase {
+  PhaseKind kind = PhaseKind::still;
+  double start_s = 0.0;     ///< [s]; must be after the start ramp (rest_s + ramp_s / speed)
+  double duration_s = 0.0;  ///< including both edges [s]
+  double edge_s = 1.0;      ///< slow-down and speed-up time each [s]; clamped to duration_s / 2
+};
+
+constexpr std::size_t kMaxMotionPhases = 4;
+
 /// Body and mounting geometry [m] and the randomisation ranges of the joint axes [deg].
 struct ArmGeometry {
   double upper_arm_length_m = 0.30;           ///< shoulder to elbow joint centre [m]
@@ -73,6 +93,8 @@ struct MotionParams {
   double zero_flexion_min_deg = 5.0;          ///< zero pose elbow flexion in [min, max] [deg]
   double zero_flexion_max_deg = 30.0;         ///< [deg]
   double zero_pronation_max_deg = 30.0;       ///< zero pose pronation in +-this [deg]
+  std::array<MotionPhase, kMaxMotionPhases> phases{};  ///< restricted-motion phases, non-overlapping
+  std::size_t phase_count = 0;                ///< used entries of phases
 };
 
 constexpr std::size_t kMaxMagDisturbances = 4;
@@ -114,6 +136,7 @@ struct PhysicalState {
   double flexion_joint_deg = 0.0;    ///< raw joint coordinate theta_f (0 = forearm along the humerus) [deg]
   double pronation_joint_deg = 0.0;  ///< raw joint coordinate theta_p, right-handed about b [deg]
   bool resting = false;              ///< inside the initial rest (zero pose)
+  bool still = false;                ///< nothing moves: the initial rest or the middle of a still phase
 };
 
 struct SimSample {

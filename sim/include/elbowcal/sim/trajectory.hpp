@@ -22,6 +22,11 @@ Scalar3 smooth_ramp(double t_s, double duration_s);
 /// start_s + duration_s on. edge_s is clamped to duration_s / 2.
 double smooth_window(double t_s, double start_s, double duration_s, double edge_s);
 
+/// Integral of smooth_window from -infinity to t_s (value [s]), with the window itself (rate) and its
+/// derivative (accel [1/s]). Motion time s = t - this pauses a trajectory smoothly inside the window:
+/// ds/dt = 1 - window, and after the window the trajectory resumes exactly where it stopped.
+Scalar3 smooth_window_integral(double t_s, double start_s, double duration_s, double edge_s);
+
 /// Sum of sines  sum_k amplitude_k * sin(2 pi freq_k t + phase_k).
 struct MultiSine {
   static constexpr std::size_t kMaxTerms = 4;
