@@ -17,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/recording/recording_writer.hpp"
+#include "elbowcal/sim/arm_simulator.hpp"
 
 namespace {
 
@@ -266,6 +268,68 @@ TEST_F(RecordingWriterTest, OutputErrorsAreReportedAndSticky) {
   EXPECT_NE(flush_error.find(std::strerror(ENOSPC)), std::string::npos) << flush_error;
   EXPECT_FALSE(wrote_after);
   EXPECT_EQ(write_error, flush_error);
+}
+
+// The project's reader reads what the writer wrote, bit for bit, for simulated 9D and 6D recordings.
+TEST_F(RecordingWriterTest, ReaderReadsSimulatedRecordingsBitExactly) {
+  for (bool mag : {true, false}) {
+    sim::SimParams params;
+    params.seed = mag ? 5 : 6;
+    params.duration_s = 12.0;
+    params.mag_enabled = mag;
+    sim::ArmSimulator simulator(params);
+    RecordingColumns cols;
+    cols.mag_upper = cols.mag_fore = mag;
+    cols.truth_angles = cols.truth_axes = true;
+    cols.flexion_axis_true = simulator.flexion_axis_imu1();
+    cols.pronation_axis_true = simulator.pronation_axis_imu2();
+    cols.comments = {"seed=" + std::to_string(params.seed)};
+    const std::string p = path(mag ? "sim9d.csv" : "sim6d.csv");
+    RecordingWriter w;
+    std::string error;
+    ASSERT_TRUE(w.open(p, cols, error)) << error;
+    std::vector<sim::SimSample> written;
+    sim::SimSample s;
+    while (simulator.next(s)) {
+      written.push_back(s);
+      ASSERT_TRUE(w.write(s.imu, TruthAngles{s.truth.flexion_true_deg, s.truth.pronation_true_deg}, error)) << error;
+    }
+    ASSERT_TRUE(w.close(error)) << error;
+
+    std::unique_ptr<RecordingReader> reader = RecordingReader::open(p, error);
+    ASSERT_NE(reader, nullptr) << error;
+    RecordingRow row;
+    std::size_t n = 0;
+    auto same = [](const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), 3 * sizeof(double)) == 0; };
+    while (reader->next(row) == ReadStatus::row) {
+      ASSERT_LT(n, written.size());
+      const sim::SimSample& ws = written[n];
+      ASSERT_TRUE(row.sample_finite);
+      ASSERT_EQ(std::memcmp(&row.sample.t_s, &ws.imu.t_s, sizeof(double)), 0) << "row " << n;
+      ASSERT_TRUE(same(row.sample.upper.gyr_rad_s, ws.imu.upper.gyr_rad_s)) << "row " << n;
+      ASSERT_TRUE(same(row.sample.upper.acc_m_s2, ws.imu.upper.acc_m_s2)) << "row " << n;
+      ASSERT_TRUE(same(row.sample.fore.gyr_rad_s, ws.imu.fore.gyr_rad_s)) << "row " << n;
+      ASSERT_TRUE(same(row.sample.fore.acc_m_s2, ws.imu.fore.acc_m_s2)) << "row " << n;
+      ASSERT_EQ(row.sample.upper.has_mag, mag);
+      ASSERT_EQ(row.sample.fore.has_mag, mag);
+      if (mag) {
+        ASSERT_TRUE(same(row.sample.upper.mag, ws.imu.upper.mag)) << "row " << n;
+        ASSERT_TRUE(same(row.sample.fore.mag, ws.imu.fore.mag)) << "row " << n;
+      }
+      ASSERT_TRUE(row.has_flexion_true && row.has_pronation_true);
+      ASSERT_EQ(row.flexion_true_deg, ws.truth.flexion_true_deg);
+      ASSERT_EQ(row.pronation_true_deg, ws.truth.pronation_true_deg);
+      ASSERT_TRUE(row.has_flexion_axis_true && row.has_pronation_axis_true);
+      ASSERT_TRUE(same(row.flexion_axis_true_upper, cols.flexion_axis_true));
+      ASSERT_TRUE(same(row.pronation_axis_true_fore, cols.pronation_axis_true));
+      ++n;
+    }
+    EXPECT_TRUE(reader->error().empty()) << reader->error();
+    EXPECT_EQ(n, written.size());
+    EXPECT_EQ(reader->layout().has_mag_upper, mag);
+    EXPECT_EQ(reader->layout().has_mag_fore, mag);
+    EXPECT_EQ(reader->skipped_rows(), 0u);
+  }
 }
 
 }  // namespace
