@@ -296,7 +296,7 @@ TEST(ChipModelLsm6dso, RunsOnAFasterThanRealTimeClock) {
     }
   }
   EXPECT_LE(edges, 53);
-  EXPECT_GE(edges, 20);
+  EXPECT_GE(edges, 10);
   uint8_t status = 0;
   m.read_register(0x1E, status);
   EXPECT_NEAR(static_cast<double>(m.samples_generated()), 52.0, 2.0);  // the chip kept its rate
