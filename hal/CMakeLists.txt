@@ -15,3 +15,15 @@ message(STATUS "elbowcal_hal: libgpiod ${GPIOD_VERSION}, API v${ELBOWCAL_GPIOD_A
 target_sources(elbowcal_hal PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/gpiod/gpiod_v${ELBOWCAL_GPIOD_API}.cpp")
 target_compile_definitions(elbowcal_hal PRIVATE ELBOWCAL_GPIOD_API=${ELBOWCAL_GPIOD_API})
 target_link_libraries(elbowcal_hal PRIVATE PkgConfig::GPIOD)
+
+# Without libgpiod 2.x the v2 source is never compiled; this target at least syntax-checks it with
+# the project's warnings against the 2.x declarations it uses (hal/gpiod/v2_api/gpiod.h).
+if(ELBOWCAL_GPIOD_API EQUAL 1)
+  add_custom_target(elbowcal_gpiod_v2_syntax
+    COMMAND ${CMAKE_CXX_COMPILER} -std=c++20 -fsyntax-only -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+            -Wno-sign-conversion -Werror -DELBOWCAL_GPIOD_API=2
+            -I${CMAKE_CURRENT_SOURCE_DIR}/gpiod/v2_api -I${CMAKE_CURRENT_SOURCE_DIR}/include
+            ${CMAKE_CURRENT_SOURCE_DIR}/gpiod/gpiod_v2.cpp
+    COMMENT "Syntax check of hal/gpiod/gpiod_v2.cpp against the libgpiod 2.x API declarations"
+    VERBATIM)
+endif()
