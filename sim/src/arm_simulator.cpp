@@ -225,7 +225,7 @@ ArmSimulator::ArmSimulator(const SimParams& params)
   model_.pronation_zero_rad = rng.uniform(-1.0, 1.0) * m.zero_pronation_max_deg * kRadPerDeg;
   model_.heading_zero_rad = rng.uniform(0.0, 2.0 * kPi);
 
-  // Elbow near 1 Hz: flexion = range/2 * (1 - sum of sines with weights summing to 1) stays in
+  // Elbow near 1 Hz: flexion = range/2 * (1 + sum of sines with weights summing to 1) stays in
   // [0, range] above the zero pose; pronation is +-amplitude about it.
   const double half_range = 0.5 * m.flexion_range_deg * kRadPerDeg;
   model_.flexion_mean_rad = half_range;

@@ -172,7 +172,9 @@ class ArmSimulator {
   /// False when validate(params) failed; next() then returns false at once.
   bool valid() const { return valid_; }
 
-  /// Noise-free truth at any time t_s (also before 0 and after duration_s). Allocation-free.
+  /// Noise-free truth at any finite time t_s (also before 0 and after duration_s). Allocation-free,
+  /// const and thread-compatible (several threads may call it on one simulator). A non-finite t_s
+  /// gives non-finite values: callers pass clock times, never a NaN.
   PhysicalState physical_at(double t_s) const;
 
   /// The next noisy sample at t = k / rate_hz, k = 0, 1, ...; false after the last sample.

@@ -3,6 +3,7 @@
 // are written in the shortest form that reads back to the same double (std::to_chars), so a recording
 // replays bit-identically. Rows go through a fixed buffer allocated by open(); write() does not
 // allocate. Errors are sticky: after one failure every later call fails with the same message.
+// One writer belongs to one thread (no locks); the firmware's writer thread owns its raw log.
 #pragma once
 
 #include <cstddef>
