@@ -3,6 +3,7 @@
 // Figures and the command: docs/axis-estimator.md.
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
 #include <memory>
 #include <vector>
 
@@ -26,6 +27,20 @@ const std::vector<axis_synth::Sample>& motion() {
   return samples;
 }
 
+// One tick, kept out of line so callgrind can count it (--toggle-collect='*axis_tick*'); the
+// number of calls is printed at exit so Ir / calls is the instruction count per tick.
+long g_axis_ticks = 0;
+struct TickCountReport {
+  ~TickCountReport() { std::fprintf(stderr, "axis_tick calls: %ld\n", g_axis_ticks); }
+} g_tick_count_report;
+
+template <int kM>
+[[gnu::noinline]] AxisStepReport axis_tick(JointAxisEstimator<kM>& est, const axis_synth::Sample& s) {
+  ++g_axis_ticks;
+  est.push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+  return est.step();
+}
+
 template <int kM, AxisMethod kMethod>
 void BM_AxisPushStep(benchmark::State& state) {
   const auto& samples = motion();
@@ -42,9 +57,7 @@ void BM_AxisPushStep(benchmark::State& state) {
   long updated = 0;
   long passes = 0;
   for (auto _ : state) {
-    const auto& s = samples[i];
-    est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
-    const auto report = est->step();
+    const auto report = axis_tick(*est, samples[i]);
     benchmark::DoNotOptimize(report);
     updated += report.updated ? 1 : 0;
     passes += report.hypothesis >= 0 ? 1 : 0;

@@ -135,6 +135,16 @@ struct PassSums {
   int degenerate = 0;         ///< samples clamped at the evaluation point
 };
 
+/// Four float lanes (GCC/Clang vector extension); comparisons give I4 lane masks (-1 / 0).
+typedef float F4 __attribute__((vector_size(16)));
+typedef int32_t I4 __attribute__((vector_size(16)));
+inline F4 splat(float x) { return F4{x, x, x, x}; }
+inline F4 load4(const float* p) {
+  F4 v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+
 /// Quantisation of rates for the exact (integer) excitation sums: 2^-14 rad/s per count.
 constexpr double kRateCountsPerRadS = 16384.0;
 constexpr double kRateClampRadS = 100.0;  ///< rates are clamped to +-100 rad/s before quantising
@@ -200,7 +210,10 @@ class JointAxisEstimator {
     for (int j = 0; j < 3; ++j) m.col(j) = -w_rel_upper.cross(Vec3(r.col(j)));
 
     const int slot = state_.head;
-    if (state_.count == kWindow) remove_excitation(slot);
+    if (state_.count == kWindow) {
+      remove_excitation(slot);
+      track_costs(slot, -1.0);
+    }
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < 3; ++j) {
         columns_[3 * i + j][slot] = static_cast<float>(m(i, j));
@@ -208,6 +221,7 @@ class JointAxisEstimator {
       }
     }
     add_excitation(slot, w_rel_upper, w_rel_fore);
+    track_costs(slot, +1.0);
     state_.head = (slot + 1) % kWindow;
     if (state_.count < kWindow) ++state_.count;
     if (moving_[slot] != 0) {
@@ -244,7 +258,11 @@ class JointAxisEstimator {
     const Vec3 eval_b = candidate ? h.candidate_pronation : h.pronation;
     const auto ta = axis_detail::tangent_basis(eval_a);
     const auto tb = axis_detail::tangent_basis(eval_b);
-    const axis_detail::PassSums sums = pass(eval_a, ta, eval_b, tb, candidate, h.flexion, h.pronation);
+    // The accepted pair's cost on this window is kept up to date by push() (cost_tracked), so a
+    // candidate needs one pass only.
+    const bool need_other = candidate && !h.cost_tracked;
+    const axis_detail::PassSums sums = pass(eval_a, ta, eval_b, tb, need_other, h.flexion, h.pronation);
+    const double accepted_cost = need_other ? sums.cost_other : h.cost;
     const double n = static_cast<double>(state_.count);
     ++h.steps;
     ++state_.steps_total;
@@ -252,6 +270,7 @@ class JointAxisEstimator {
     const bool degenerate = static_cast<double>(sums.degenerate) > params_.degenerate_fraction_max * n;
     if (degenerate && !candidate) {
       h.cost = sums.cost;
+      h.cost_tracked = true;
       h.has_system = false;
       h.degenerate = true;
       finish_search_if_done();
@@ -266,7 +285,7 @@ class JointAxisEstimator {
     HoldReason reason = HoldReason::none;
     double moved_rad = 0.0;
     if (candidate) {
-      if (!degenerate && informed && sums.cost <= sums.cost_other) {
+      if (!degenerate && informed && sums.cost <= accepted_cost) {
         moved_rad = std::max(axis_detail::axis_sine(h.flexion, eval_a), axis_detail::axis_sine(h.pronation, eval_b));
         h.flexion = eval_a;
         h.pronation = eval_b;
@@ -275,7 +294,8 @@ class JointAxisEstimator {
         report.updated = true;
       } else {
         // Rejected: keep the accepted pair, damp harder and re-linearise there on the next tick.
-        h.cost = sums.cost_other;
+        h.cost = accepted_cost;
+        h.cost_tracked = true;
         h.lambda = std::min(h.lambda * params_.lm_lambda_up, params_.lm_lambda_max);
         h.has_candidate = false;
         h.has_system = false;
@@ -367,8 +387,8 @@ class JointAxisEstimator {
 
  private:
   static constexpr int kLanes = 4;
+  static constexpr int kBlock = 8;  // lane iterations per float block sum
   static constexpr int kPadded = (kWindow + kLanes - 1) / kLanes * kLanes;
-  using Lanes = Eigen::Array<float, kLanes, 1>;
   using Tangent = Eigen::Matrix<double, 3, 2>;
   using Rates = std::array<int32_t, 3>;
 
@@ -380,6 +400,7 @@ class JointAxisEstimator {
     bool has_candidate = false;
     bool has_system = false;
     bool degenerate = false;   // most samples degenerate at the accepted pair
+    bool cost_tracked = false; // cost is J at the accepted pair on the current window (push keeps it)
     bool relinearise = false;  // the last candidate was rejected
     double cost = 0.0;  // J at the accepted pair on the latest window it was evaluated on
     double lambda = 1e-2;
@@ -551,11 +572,14 @@ class JointAxisEstimator {
   }
 
   // One pass over the window: cost, J^T e and J^T J at (a, b) in the tangent bases ta, tb; with
-  // other_too also the cost at (a_other, b_other). Float per-sample arithmetic in kLanes lanes,
-  // double sums; the slot order is fixed, so the result is deterministic. Empty slots are zero
-  // and contribute nothing.
+  // other_too also the cost at (a_other, b_other). Per-sample arithmetic in float, 4 samples per
+  // vector (GCC/Clang vector extensions: plain IEEE +, -, *, / lane by lane, so the bits are the
+  // same on SSE2, NEON and scalar VFP); sums in float over blocks of 32 samples, then in double,
+  // in a fixed order. Empty slots are zero and contribute nothing.
   axis_detail::PassSums pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
                              bool other_too, const Vec3& a_other, const Vec3& b_other) const {
+    using axis_detail::F4;
+    using axis_detail::I4;
     const auto f = [](double x) { return static_cast<float>(x); };
     const float a0 = f(a[0]), a1 = f(a[1]), a2 = f(a[2]);
     const float b0 = f(b[0]), b1 = f(b[1]), b2 = f(b[2]);
@@ -565,106 +589,165 @@ class JointAxisEstimator {
     const float e0 = f(tb(0, 1)), e1 = f(tb(1, 1)), e2 = f(tb(2, 1));  // pronation tangent 2
     const float oa0 = f(a_other[0]), oa1 = f(a_other[1]), oa2 = f(a_other[2]);
     const float ob0 = f(b_other[0]), ob1 = f(b_other[1]), ob2 = f(b_other[2]);
-    const float eps = f(params_.degenerate_sin_min * params_.degenerate_sin_min);
-    const Lanes one = Lanes::Constant(1.0f);
-    const Lanes zero = Lanes::Zero();
-    const Lanes eps_l = Lanes::Constant(eps);
+    const F4 eps = axis_detail::splat(f(params_.degenerate_sin_min * params_.degenerate_sin_min));
+    const F4 one = axis_detail::splat(1.0f);
+    const F4 zero = axis_detail::splat(0.0f);
 
-    // 16 sums per lane: cost, cost_other, degenerate, half gradient (4), J^T J upper triangle (10).
-    std::array<Eigen::Array<double, kLanes, 1>, 17> acc;
-    for (auto& x : acc) x.setZero();
-
-    for (int k = 0; k < kPadded; k += kLanes) {
-      const auto load = [&](int c) { return Eigen::Map<const Lanes>(&columns_[c][k]); };
-      const Lanes m00 = load(0), m01 = load(1), m02 = load(2);
-      const Lanes m10 = load(3), m11 = load(4), m12 = load(5);
-      const Lanes m20 = load(6), m21 = load(7), m22 = load(8);
-      const Lanes r00 = load(9), r01 = load(10), r02 = load(11);
-      const Lanes r10 = load(12), r11 = load(13), r12 = load(14);
-      const Lanes r20 = load(15), r21 = load(16), r22 = load(17);
-      // u = M b, w = M^T a, v = R b, z = R^T a
-      const Lanes u0 = m00 * b0 + m01 * b1 + m02 * b2;
-      const Lanes u1 = m10 * b0 + m11 * b1 + m12 * b2;
-      const Lanes u2 = m20 * b0 + m21 * b1 + m22 * b2;
-      const Lanes w0 = m00 * a0 + m10 * a1 + m20 * a2;
-      const Lanes w1 = m01 * a0 + m11 * a1 + m21 * a2;
-      const Lanes w2 = m02 * a0 + m12 * a1 + m22 * a2;
-      const Lanes v0 = r00 * b0 + r01 * b1 + r02 * b2;
-      const Lanes v1 = r10 * b0 + r11 * b1 + r12 * b2;
-      const Lanes v2 = r20 * b0 + r21 * b1 + r22 * b2;
-      const Lanes z0 = r00 * a0 + r10 * a1 + r20 * a2;
-      const Lanes z1 = r01 * a0 + r11 * a1 + r21 * a2;
-      const Lanes z2 = r02 * a0 + r12 * a1 + r22 * a2;
-      const Lanes num = u0 * a0 + u1 * a1 + u2 * a2;  // N = a^T M b
-      const Lanes s = v0 * a0 + v1 * a1 + v2 * a2;    // s = a^T R b
-      const Lanes dn_a1 = u0 * p0 + u1 * p1 + u2 * p2;
-      const Lanes dn_a2 = u0 * q0 + u1 * q1 + u2 * q2;
-      const Lanes dn_b1 = w0 * c0 + w1 * c1 + w2 * c2;
-      const Lanes dn_b2 = w0 * e0 + w1 * e1 + w2 * e2;
-      const Lanes ds_a1 = v0 * p0 + v1 * p1 + v2 * p2;
-      const Lanes ds_a2 = v0 * q0 + v1 * q1 + v2 * q2;
-      const Lanes ds_b1 = z0 * c0 + z1 * c1 + z2 * c2;
-      const Lanes ds_b2 = z0 * e0 + z1 * e1 + z2 * e2;
-      const Lanes d2 = one - s * s;  // |a x R b|^2
-      const auto degenerate = d2 < eps_l;
-      const Lanes wgt = one / degenerate.select(eps_l, d2);
-      const Lanes nw = num * wgt;
-      const Lanes coupling = degenerate.select(zero, nw * s);  // d/ds of the clamped 1/D
-      const Lanes g0 = dn_a1 + coupling * ds_a1;
-      const Lanes g1 = dn_a2 + coupling * ds_a2;
-      const Lanes g2 = dn_b1 + coupling * ds_b1;
-      const Lanes g3 = dn_b2 + coupling * ds_b2;
-      const Lanes wg0 = wgt * g0, wg1 = wgt * g1, wg2 = wgt * g2, wg3 = wgt * g3;
-      acc[0] += (nw * num).template cast<double>();
-      acc[2] += degenerate.select(one, zero).template cast<double>();
-      acc[3] += (nw * g0).template cast<double>();
-      acc[4] += (nw * g1).template cast<double>();
-      acc[5] += (nw * g2).template cast<double>();
-      acc[6] += (nw * g3).template cast<double>();
-      acc[7] += (wg0 * g0).template cast<double>();
-      acc[8] += (wg0 * g1).template cast<double>();
-      acc[9] += (wg0 * g2).template cast<double>();
-      acc[10] += (wg0 * g3).template cast<double>();
-      acc[11] += (wg1 * g1).template cast<double>();
-      acc[12] += (wg1 * g2).template cast<double>();
-      acc[13] += (wg1 * g3).template cast<double>();
-      acc[14] += (wg2 * g2).template cast<double>();
-      acc[15] += (wg2 * g3).template cast<double>();
-      acc[16] += (wg3 * g3).template cast<double>();
-      if (other_too) {
-        const Lanes ou0 = m00 * ob0 + m01 * ob1 + m02 * ob2;
-        const Lanes ou1 = m10 * ob0 + m11 * ob1 + m12 * ob2;
-        const Lanes ou2 = m20 * ob0 + m21 * ob1 + m22 * ob2;
-        const Lanes ov0 = r00 * ob0 + r01 * ob1 + r02 * ob2;
-        const Lanes ov1 = r10 * ob0 + r11 * ob1 + r12 * ob2;
-        const Lanes ov2 = r20 * ob0 + r21 * ob1 + r22 * ob2;
-        const Lanes onum = ou0 * oa0 + ou1 * oa1 + ou2 * oa2;
-        const Lanes os = ov0 * oa0 + ov1 * oa1 + ov2 * oa2;
-        const Lanes od2 = one - os * os;
-        const Lanes owgt = one / (od2 < eps_l).select(eps_l, od2);
-        acc[1] += (onum * onum * owgt).template cast<double>();
+    // Sums: 0 cost, 1 cost_other, 2..5 half gradient, 6..15 J^T J upper triangle.
+    constexpr int kSums = 16;
+    std::array<double, kSums> acc{};
+    int64_t degenerate_total = 0;
+    for (int k0 = 0; k0 < kPadded; k0 += kBlock * kLanes) {
+      std::array<F4, kSums> blk;
+      for (auto& x : blk) x = zero;
+      I4 degenerate_count = {0, 0, 0, 0};
+      const int k_end = std::min(k0 + kBlock * kLanes, kPadded);
+      for (int k = k0; k < k_end; k += kLanes) {
+        const auto load = [&](int c) { return axis_detail::load4(&columns_[c][k]); };
+        // Row by row (few live values): u = M b and v = R b one component at a time, dotted at
+        // once with a and the flexion tangents; w = M^T a and z = R^T a accumulated over rows.
+        F4 num, dn_a1, dn_a2, s, ds_a1, ds_a2, w0, w1, w2, z0, z1, z2;
+        {
+          const F4 m0 = load(0), m1 = load(1), m2 = load(2);
+          const F4 r0 = load(9), r1 = load(10), r2 = load(11);
+          const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
+          const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
+          num = u * a0;
+          dn_a1 = u * p0;
+          dn_a2 = u * q0;
+          s = v * a0;
+          ds_a1 = v * p0;
+          ds_a2 = v * q0;
+          w0 = m0 * a0;
+          w1 = m1 * a0;
+          w2 = m2 * a0;
+          z0 = r0 * a0;
+          z1 = r1 * a0;
+          z2 = r2 * a0;
+        }
+        {
+          const F4 m0 = load(3), m1 = load(4), m2 = load(5);
+          const F4 r0 = load(12), r1 = load(13), r2 = load(14);
+          const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
+          const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
+          num += u * a1;
+          dn_a1 += u * p1;
+          dn_a2 += u * q1;
+          s += v * a1;
+          ds_a1 += v * p1;
+          ds_a2 += v * q1;
+          w0 += m0 * a1;
+          w1 += m1 * a1;
+          w2 += m2 * a1;
+          z0 += r0 * a1;
+          z1 += r1 * a1;
+          z2 += r2 * a1;
+        }
+        {
+          const F4 m0 = load(6), m1 = load(7), m2 = load(8);
+          const F4 r0 = load(15), r1 = load(16), r2 = load(17);
+          const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
+          const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
+          num += u * a2;
+          dn_a1 += u * p2;
+          dn_a2 += u * q2;
+          s += v * a2;
+          ds_a1 += v * p2;
+          ds_a2 += v * q2;
+          w0 += m0 * a2;
+          w1 += m1 * a2;
+          w2 += m2 * a2;
+          z0 += r0 * a2;
+          z1 += r1 * a2;
+          z2 += r2 * a2;
+        }
+        const F4 dn_b1 = w0 * c0 + w1 * c1 + w2 * c2;
+        const F4 dn_b2 = w0 * e0 + w1 * e1 + w2 * e2;
+        const F4 ds_b1 = z0 * c0 + z1 * c1 + z2 * c2;
+        const F4 ds_b2 = z0 * e0 + z1 * e1 + z2 * e2;
+        const F4 d2 = one - s * s;  // |a x R b|^2
+        const I4 degenerate = d2 < eps;  // lanes: -1 where clamped
+        const F4 wgt = one / (degenerate ? eps : d2);
+        const F4 nw = num * wgt;
+        const F4 coupling = degenerate ? zero : nw * s;  // d/ds of 1/D; 0 where D is clamped
+        const F4 g0 = dn_a1 + coupling * ds_a1;
+        const F4 g1 = dn_a2 + coupling * ds_a2;
+        const F4 g2 = dn_b1 + coupling * ds_b1;
+        const F4 g3 = dn_b2 + coupling * ds_b2;
+        const F4 wg0 = wgt * g0, wg1 = wgt * g1, wg2 = wgt * g2, wg3 = wgt * g3;
+        degenerate_count -= degenerate;
+        blk[0] += nw * num;
+        blk[2] += nw * g0;
+        blk[3] += nw * g1;
+        blk[4] += nw * g2;
+        blk[5] += nw * g3;
+        blk[6] += wg0 * g0;
+        blk[7] += wg0 * g1;
+        blk[8] += wg0 * g2;
+        blk[9] += wg0 * g3;
+        blk[10] += wg1 * g1;
+        blk[11] += wg1 * g2;
+        blk[12] += wg1 * g3;
+        blk[13] += wg2 * g2;
+        blk[14] += wg2 * g3;
+        blk[15] += wg3 * g3;
+        if (other_too) {
+          const F4 ou0 = load(0) * ob0 + load(1) * ob1 + load(2) * ob2;
+          const F4 ou1 = load(3) * ob0 + load(4) * ob1 + load(5) * ob2;
+          const F4 ou2 = load(6) * ob0 + load(7) * ob1 + load(8) * ob2;
+          const F4 ov0 = load(9) * ob0 + load(10) * ob1 + load(11) * ob2;
+          const F4 ov1 = load(12) * ob0 + load(13) * ob1 + load(14) * ob2;
+          const F4 ov2 = load(15) * ob0 + load(16) * ob1 + load(17) * ob2;
+          const F4 onum = ou0 * oa0 + ou1 * oa1 + ou2 * oa2;
+          const F4 os = ov0 * oa0 + ov1 * oa1 + ov2 * oa2;
+          const F4 od2 = one - os * os;
+          blk[1] += onum * onum / (od2 < eps ? eps : od2);
+        }
       }
+      for (int i = 0; i < kSums; ++i) {
+        for (int l = 0; l < kLanes; ++l) acc[i] += static_cast<double>(blk[i][l]);
+      }
+      for (int l = 0; l < kLanes; ++l) degenerate_total += degenerate_count[l];
     }
 
     axis_detail::PassSums out;
-    const auto total = [&](int i) {
-      double t = 0.0;
-      for (int l = 0; l < kLanes; ++l) t += acc[i][l];
-      return t;
-    };
-    out.cost = total(0);
-    out.cost_other = other_too ? total(1) : out.cost;
-    out.degenerate = static_cast<int>(total(2));
-    for (int i = 0; i < 4; ++i) out.half_gradient[i] = total(3 + i);
-    int idx = 7;
+    out.cost = acc[0];
+    out.cost_other = other_too ? acc[1] : out.cost;
+    out.degenerate = static_cast<int>(degenerate_total);
+    for (int i = 0; i < 4; ++i) out.half_gradient[i] = acc[2 + i];
+    int idx = 6;
     for (int i = 0; i < 4; ++i) {
       for (int j = i; j < 4; ++j) {
-        out.gauss_newton(i, j) = total(idx);
-        out.gauss_newton(j, i) = out.gauss_newton(i, j);
+        out.gauss_newton(i, j) = acc[idx];
+        out.gauss_newton(j, i) = acc[idx];
         ++idx;
       }
     }
     return out;
+  }
+
+  // e^2 of one stored sample at (a, b), from the same float values the pass reads.
+  double sample_cost(int slot, const Vec3& a, const Vec3& b) const {
+    Mat3 m;
+    Mat3 r;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        m(i, j) = static_cast<double>(columns_[3 * i + j][slot]);
+        r(i, j) = static_cast<double>(columns_[9 + 3 * i + j][slot]);
+      }
+    }
+    const double num = a.dot(m * b);
+    const double sv = a.dot(r * b);
+    const double eps = params_.degenerate_sin_min * params_.degenerate_sin_min;
+    return num * num / std::max(1.0 - sv * sv, eps);
+  }
+
+  void track_costs(int slot, double sign) {
+    for (int i = 0; i < state_.num_hypotheses; ++i) {
+      Hypothesis& h = state_.hypotheses[i];
+      if (!h.cost_tracked) continue;
+      h.cost = std::max(h.cost + sign * sample_cost(slot, h.flexion, h.pronation), 0.0);
+    }
   }
 
   bool information_sufficient() const {
@@ -705,6 +788,7 @@ class JointAxisEstimator {
 
   void store_system(Hypothesis& h, const axis_detail::PassSums& sums, const Tangent& ta, const Tangent& tb) {
     h.cost = sums.cost;
+    h.cost_tracked = true;
     h.gauss_newton = sums.gauss_newton;
     h.half_gradient = sums.half_gradient;
     h.flexion_tangent = ta;
@@ -756,6 +840,7 @@ class JointAxisEstimator {
     h.flexion = h.candidate_flexion;
     h.pronation = h.candidate_pronation;
     h.has_candidate = false;
+    h.cost_tracked = false;
     return moved;
   }
 
