@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <new>
 #include <random>
@@ -468,6 +469,145 @@ TEST(ElbowAngles, AnatomicalSignConventionsEndToEnd) {
       }
     }
   }
+}
+
+// portable_atan2 / portable_sincos against long double references (80-bit on x86, 128-bit on
+// aarch64), in ulps of the double result.
+TEST(ElbowAngles, PortableTrigMatchesLongDouble) {
+  auto ulps = [](double got, long double ref) {
+    const double r = static_cast<double>(ref);
+    const double ulp = std::max(std::nextafter(std::fabs(r), INFINITY) - std::fabs(r),
+                                std::numeric_limits<double>::denorm_min());
+    return static_cast<double>(std::fabs(static_cast<long double>(got) - ref) / ulp);
+  };
+  double worst_atan2 = 0.0;
+  double worst_sin = 0.0;
+  double worst_cos = 0.0;
+  for (uint64_t seed = 141; seed <= 145; ++seed) {
+    Rng rng(seed);
+    for (int i = 0; i < 20000; ++i) {
+      // Magnitudes over many decades, all sign combinations.
+      const double y = std::ldexp(rng.uniform(-1.0, 1.0), static_cast<int>(rng.uniform(-30, 30)));
+      const double x = std::ldexp(rng.uniform(-1.0, 1.0), static_cast<int>(rng.uniform(-30, 30)));
+      const double got = portable_atan2(y, x);
+      worst_atan2 = std::max(worst_atan2, ulps(got, std::atan2(static_cast<long double>(y),
+                                                               static_cast<long double>(x))));
+      const double a = rng.uniform(-20.0, 20.0);
+      double s = 0.0, c = 0.0;
+      portable_sincos(a, s, c);
+      // Absolute error near the zeros of sin/cos: measure in ulps of 1.
+      const long double sa = std::sin(static_cast<long double>(a));
+      const long double ca = std::cos(static_cast<long double>(a));
+      worst_sin = std::max(worst_sin, static_cast<double>(std::fabs(s - sa)) / 1.1102230246251565e-16);
+      worst_cos = std::max(worst_cos, static_cast<double>(std::fabs(c - ca)) / 1.1102230246251565e-16);
+    }
+  }
+  std::printf("worst: atan2 %.2f ulp, sin %.2f ulp(1), cos %.2f ulp(1)\n", worst_atan2, worst_sin,
+              worst_cos);
+  EXPECT_LT(worst_atan2, 4.0);
+  EXPECT_LT(worst_sin, 4.0);
+  EXPECT_LT(worst_cos, 4.0);
+
+  // IEEE special cases, as std::atan2.
+  const double inf = std::numeric_limits<double>::infinity();
+  const double cases[][2] = {{0.0, 0.0},   {-0.0, 0.0},  {0.0, -0.0}, {-0.0, -0.0}, {1.0, 0.0},
+                             {-1.0, 0.0},  {0.0, 1.0},   {0.0, -1.0}, {-0.0, -1.0}, {inf, 1.0},
+                             {-inf, 1.0},  {1.0, inf},   {1.0, -inf}, {-1.0, -inf}, {inf, inf},
+                             {inf, -inf},  {-inf, -inf}, {1.0, 1.0},  {-1.0, -1.0}, {1e-310, 1.0},
+                             {1.0, 1e-310}, {1e300, 1e-300}};
+  for (const auto& yx : cases) {
+    const double got = portable_atan2(yx[0], yx[1]);
+    const double want = std::atan2(yx[0], yx[1]);
+    EXPECT_NEAR(got, want, 4e-16) << yx[0] << "," << yx[1];
+    EXPECT_EQ(std::signbit(got), std::signbit(want)) << yx[0] << "," << yx[1];
+  }
+  EXPECT_TRUE(std::isnan(portable_atan2(std::nan(""), 1.0)));
+  EXPECT_TRUE(std::isnan(portable_atan2(1.0, std::nan(""))));
+  double s = 0.0, c = 0.0;
+  portable_sincos(inf, s, c);
+  EXPECT_TRUE(std::isnan(s) && std::isnan(c));
+  portable_sincos(0.0, s, c);
+  EXPECT_EQ(s, 0.0);
+  EXPECT_EQ(c, 1.0);
+}
+
+// Bit-identical results on every platform (x86-64, aarch64, armhf; the cross builds run this test
+// under qemu): inputs from an integer-only generator (splitmix64; std::normal_distribution would call
+// libm's log), outputs hashed bit by bit. The golden digest changes only when the arithmetic of
+// set_axes()/decompose()/compose() changes on purpose; it was produced on x86-64 and checked with
+// the aarch64 and armhf cross builds under qemu (docs/angles.md, "Bit-identical results").
+uint64_t splitmix64(uint64_t& state) {
+  uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+double unit_interval(uint64_t& state) {  // exact: 53 random bits times 2^-53
+  return static_cast<double>(splitmix64(state) >> 11) * (1.0 / 9007199254740992.0);
+}
+void hash_double(uint64_t& h, double v) {
+  uint64_t bits = 0;
+  std::memcpy(&bits, &v, sizeof bits);
+  for (int i = 0; i < 8; ++i) {
+    h ^= (bits >> (8 * i)) & 0xFFU;
+    h *= 0x100000001B3ULL;  // FNV-1a
+  }
+}
+
+uint64_t decomposition_digest() {
+  uint64_t state = 20261212;
+  uint64_t h = 0xCBF29CE484222325ULL;
+  // One draw per statement: the evaluation order of function arguments differs between compilers
+  // and targets. Scalar normalisation: Eigen's vectorised norm() sums in another order on armhf.
+  auto sym = [&] { return 2.0 * unit_interval(state) - 1.0; };
+  auto vec = [&] {
+    Vec3 v;
+    for (int k = 0; k < 3; ++k) v(k) = sym();
+    return v;
+  };
+  auto rot = [&] {
+    double c[4];
+    for (double& x : c) x = sym();
+    const double n = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3]);
+    return Mat3(Quat(c[0] / n, c[1] / n, c[2] / n, c[3] / n).toRotationMatrix());
+  };
+  for (int i = 0; i < 2000; ++i) {
+    ElbowAngleDecomposer dec;
+    const Mat3 r_zero = rot();
+    const Vec3 a = vec();
+    const Vec3 b = vec();
+    if (!dec.set_axes(r_zero, a, b)) {
+      hash_double(h, -1.0);
+      continue;
+    }
+    const Mat3 r = rot();
+    ElbowAngles e;
+    if (dec.decompose(r, e)) {
+      hash_double(h, e.flexion_rad);
+      hash_double(h, e.pronation_rad);
+      hash_double(h, e.carrying_rad);
+      Mat3 back;
+      if (dec.compose(e, back)) {
+        for (int k = 0; k < 9; ++k) hash_double(h, back(k / 3, k % 3));
+      }
+    }
+    hash_double(h, dec.coefficients().axis_angle_rad);
+    double s = 0.0, c = 0.0;
+    portable_sincos(10.0 * sym(), s, c);
+    hash_double(h, s);
+    hash_double(h, c);
+    const double y = sym();
+    const double x = sym();
+    hash_double(h, portable_atan2(y, x));
+  }
+  return h;
+}
+
+TEST(ElbowAngles, DecompositionIsBitIdenticalAcrossPlatforms) {
+  const uint64_t digest = decomposition_digest();
+  EXPECT_EQ(digest, decomposition_digest());  // deterministic within a run
+  std::printf("decomposition digest 0x%016llx\n", static_cast<unsigned long long>(digest));
+  EXPECT_EQ(digest, 0xf4ba5694c520fb71ULL) << "the arithmetic differs from the reference platform's";
 }
 
 TEST(ElbowAngles, DecomposeDoesNotAllocate) {

@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -643,6 +644,92 @@ TEST(ZeroPose, RealRecordingStandingStillGivesAZero) {
   EXPECT_LT(first_motion_after_capture_t, 45.0);
   EXPECT_LT(vector_angle(det->zero_pose().acc_dir_fore, acc_fore_sum / acc_fore_n), 1.0 * kRadPerDeg);
   EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.5 * kRadPerDeg);
+}
+
+// Bit-identical zero poses on every platform (see the decomposition digest in test_elbow_angles):
+// integer-only inputs (splitmix64, uniform noise), every output hashed.
+uint64_t splitmix64(uint64_t& state) {
+  uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+double symmetric_unit(uint64_t& state) {  // exact: 53 random bits, in [-1, 1)
+  return 2.0 * (static_cast<double>(splitmix64(state) >> 11) * (1.0 / 9007199254740992.0)) - 1.0;
+}
+void hash_double(uint64_t& h, double v) {
+  uint64_t bits = 0;
+  std::memcpy(&bits, &v, sizeof bits);
+  for (int i = 0; i < 8; ++i) {
+    h ^= (bits >> (8 * i)) & 0xFFU;
+    h *= 0x100000001B3ULL;  // FNV-1a
+  }
+}
+
+uint64_t zero_pose_digest(int& captures, int& refines) {
+  captures = 0;
+  refines = 0;
+  uint64_t state = 42;
+  uint64_t h = 0xCBF29CE484222325ULL;
+  auto det = make_detector();
+  auto noise = [&](double amplitude) {  // one draw per statement: argument order is unspecified
+    Vec3 v;
+    for (int k = 0; k < 3; ++k) v(k) = amplitude * symmetric_unit(state);
+    return v;
+  };
+  auto unit_quat = [&] {
+    double c[4];
+    for (double& x : c) x = symmetric_unit(state);
+    const double n = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3]);
+    return Quat(c[0] / n, c[1] / n, c[2] / n, c[3] / n);
+  };
+  for (int phase = 0; phase < 12; ++phase) {
+    const Quat q_rel = unit_quat();
+    const Vec3 up1 = noise(1.0);
+    const Vec3 up2 = noise(1.0);
+    const double n1 = std::sqrt(up1(0) * up1(0) + up1(1) * up1(1) + up1(2) * up1(2));
+    const double n2 = std::sqrt(up2(0) * up2(0) + up2(1) * up2(1) + up2(2) * up2(2));
+    const bool moving = phase % 3 == 2;
+    if (phase == 7) det->request_rezero();
+    for (int i = 0; i < 180; ++i) {
+      const Vec3 g1 = noise(moving ? 1.0 : 0.01);
+      const Vec3 g2 = noise(0.01);
+      const Vec3 a1 = up1 * (kGravity_m_s2 / n1) + noise(0.05);
+      const Vec3 a2 = up2 * (kGravity_m_s2 / n2) + noise(0.05);
+      const Vec3 jitter = noise(0.001);
+      Quat q(q_rel.w(), q_rel.x() + jitter(0), q_rel.y() + jitter(1), q_rel.z() + jitter(2));
+      if (i % 7 == 3) q = Quat(-q.w(), -q.x(), -q.y(), -q.z());
+      const ZeroPoseStatus s = det->update(g1, a1, g2, a2, q);
+      h ^= static_cast<uint64_t>(s.check) | (static_cast<uint64_t>(s.event) << 8);
+      h *= 0x100000001B3ULL;
+      if (s.event == ZeroPoseEvent::captured) ++captures;
+      if (s.event == ZeroPoseEvent::refined) ++refines;
+      if (s.event != ZeroPoseEvent::none) {
+        const ZeroPose& z = det->zero_pose();
+        for (int k = 0; k < 4; ++k) hash_double(h, z.q_upper_from_fore.coeffs()(k));
+        for (int k = 0; k < 9; ++k) hash_double(h, z.r_upper_from_fore(k / 3, k % 3));
+        for (int k = 0; k < 3; ++k) hash_double(h, z.acc_dir_upper(k));
+        for (int k = 0; k < 3; ++k) hash_double(h, z.acc_dir_fore(k));
+        hash_double(h, z.acc_norm_upper_m_s2);
+        hash_double(h, z.acc_norm_fore_m_s2);
+        hash_double(h, z.rotation_spread_rad);
+      }
+    }
+  }
+  return h;
+}
+
+TEST(ZeroPose, ZeroPoseIsBitIdenticalAcrossPlatforms) {
+  int captures = 0;
+  int refines = 0;
+  const uint64_t digest = zero_pose_digest(captures, refines);
+  EXPECT_EQ(captures, 2);  // the first still phase, and the first one after the re-zero
+  EXPECT_GT(refines, 100);
+  int c2 = 0;
+  int r2 = 0;
+  EXPECT_EQ(digest, zero_pose_digest(c2, r2));
+  std::printf("zero-pose digest 0x%016llx\n", static_cast<unsigned long long>(digest));
+  EXPECT_EQ(digest, 0xfd51fb0a766298eaULL) << "the arithmetic differs from the reference platform's";
 }
 
 TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {

@@ -1,7 +1,9 @@
 // Generalised Euler decomposition about (a, c = a x b', b'); derivation in docs/angles.md.
 #include "elbowcal/elbow_angles.hpp"
 
+#include <array>
 #include <cmath>
+#include <limits>
 
 namespace elbowcal {
 
@@ -13,18 +15,145 @@ constexpr double kMinAxisNorm = 1e-9;
 // orthonormal to ~1e-15, so this only rejects garbage.
 constexpr double kOrthonormalTolerance = 1e-6;
 
+// atan(t) for t in [0, 1]. Above tan(pi/8) it uses atan(t) = pi/4 + atan((t - 1) / (t + 1)), which maps
+// t onto |z| <= tan(pi/8) ~ 0.414; there the odd Taylor series to z^45 (u = z^2 <= 0.172) is below
+// 2^-56 relative. One division and one addition of rounding error, no iterated reduction.
+// (-1)^n / (2n + 3), n = 0..21, rounded once at compile time (IEEE division, as at run time).
+constexpr std::array<double, 22> kAtanCoefficients = [] {
+  std::array<double, 22> c{};
+  for (int n = 0; n < 22; ++n) c[n] = ((n % 2 == 0) ? 1.0 : -1.0) / static_cast<double>(2 * n + 3);
+  return c;
+}();
+
+double atan_series(double z) {
+  const double u = z * z;
+  // atan z = z - z u P(u), P(u) = sum_n kAtanCoefficients[n] u^n (Horner from the top).
+  double p = 0.0;
+  for (int n = 21; n >= 0; --n) p = kAtanCoefficients[n] + u * p;
+  return z - z * u * p;
+}
+
+double atan_unit(double t) {
+  constexpr double kTanPi8 = 0.41421356237309503;  // tan(pi/8) = sqrt(2) - 1
+  if (t <= kTanPi8) return atan_series(t);
+  return 0.25 * kPi + atan_series((t - 1.0) / (t + 1.0));
+}
+
+// Scalar vector algebra with a fixed evaluation order. Eigen's vectorised products use fused
+// multiply-add on aarch64 (NEON vfma, untouched by -ffp-contract=off) and reduce in a different order
+// than scalar code, so they would not give the same bits as an x86 build.
+inline double dot3(const Vec3& a, const Vec3& b) { return a(0) * b(0) + a(1) * b(1) + a(2) * b(2); }
+inline double norm3(const Vec3& a) { return std::sqrt(dot3(a, a)); }
+inline Vec3 cross3(const Vec3& a, const Vec3& b) {
+  return Vec3(a(1) * b(2) - a(2) * b(1), a(2) * b(0) - a(0) * b(2), a(0) * b(1) - a(1) * b(0));
+}
+inline Vec3 mul(const Mat3& m, const Vec3& v) {  // m v
+  return Vec3(m(0, 0) * v(0) + m(0, 1) * v(1) + m(0, 2) * v(2),
+              m(1, 0) * v(0) + m(1, 1) * v(1) + m(1, 2) * v(2),
+              m(2, 0) * v(0) + m(2, 1) * v(1) + m(2, 2) * v(2));
+}
+inline Vec3 mul_transposed(const Mat3& m, const Vec3& v) {  // m^T v
+  return Vec3(m(0, 0) * v(0) + m(1, 0) * v(1) + m(2, 0) * v(2),
+              m(0, 1) * v(0) + m(1, 1) * v(1) + m(2, 1) * v(2),
+              m(0, 2) * v(0) + m(1, 2) * v(1) + m(2, 2) * v(2));
+}
+inline Mat3 mul(const Mat3& a, const Mat3& b) {  // a b
+  Mat3 out;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out(i, j) = a(i, 0) * b(0, j) + a(i, 1) * b(1, j) + a(i, 2) * b(2, j);
+  }
+  return out;
+}
+inline Vec3 scaled(const Vec3& v, double s) { return Vec3(v(0) * s, v(1) * s, v(2) * s); }
+inline Vec3 sum3(const Vec3& a, const Vec3& b, const Vec3& c) {
+  return Vec3(a(0) + b(0) + c(0), a(1) + b(1) + c(1), a(2) + b(2) + c(2));
+}
+
 // Rodrigues with precomputed cos/sin: Rot(axis, t) v for a unit axis.
 inline Vec3 rotate_about(const Vec3& unit_axis, double cos_t, double sin_t, const Vec3& v) {
-  return v * cos_t + unit_axis.cross(v) * sin_t + unit_axis * (unit_axis.dot(v) * (1.0 - cos_t));
+  return sum3(scaled(v, cos_t), scaled(cross3(unit_axis, v), sin_t),
+              scaled(unit_axis, dot3(unit_axis, v) * (1.0 - cos_t)));
 }
 
 // atan2 mapped into (-pi, pi]: atan2 returns -pi for (-0, negative x).
 inline double atan2_half_open(double y, double x) {
-  const double t = std::atan2(y, x);
+  const double t = portable_atan2(y, x);
   return t <= -kPi ? kPi : t;
 }
 
 }  // namespace
+
+double portable_atan2(double y, double x) {
+  if (std::isnan(x) || std::isnan(y)) return x + y;
+  const double pi_2 = 0.5 * kPi;
+  const bool x_negative = std::signbit(x);
+  const double ax = std::fabs(x);
+  const double ay = std::fabs(y);
+  double r;
+  if (std::isinf(ax) || std::isinf(ay)) {
+    if (std::isinf(ax) && std::isinf(ay)) {
+      r = x_negative ? 0.75 * kPi : 0.25 * kPi;
+    } else if (std::isinf(ay)) {
+      r = pi_2;
+    } else {
+      r = x_negative ? kPi : 0.0;
+    }
+  } else if (ay == 0.0) {
+    r = x_negative ? kPi : 0.0;  // atan2(+-0, -0 or negative) = +-pi
+  } else if (ax == 0.0) {
+    r = pi_2;
+  } else if (ay <= ax) {
+    const double a = atan_unit(ay / ax);
+    r = x_negative ? kPi - a : a;
+  } else {
+    const double a = pi_2 - atan_unit(ax / ay);
+    r = x_negative ? kPi - a : a;
+  }
+  return std::signbit(y) ? -r : r;
+}
+
+void portable_sincos(double x, double& sin_x, double& cos_x) {
+  if (!std::isfinite(x)) {
+    sin_x = cos_x = std::numeric_limits<double>::quiet_NaN();
+    return;
+  }
+  // x = k pi/2 + r, |r| <= pi/4, with pi/2 split Cody-Waite style: kPi2Hi has 33 significant bits,
+  // so k * kPi2Hi is exact for |k| < 2^20.
+  constexpr double kPi2Hi = 1.5707963267341256141662597656250;     // pi/2 rounded to 33 bits
+  constexpr double kPi2Lo = 6.077100506506192203e-11;             // pi/2 - kPi2Hi
+  const double k = std::nearbyint(x * (2.0 / kPi));
+  const double r = (x - k * kPi2Hi) - k * kPi2Lo;
+  const double u = r * r;
+  // Taylor to r^19 (sin) and r^20 (cos): below 1e-19 for |r| <= pi/4.
+  double ps = -1.0 / 121645100408832000.0;            // -1/19!
+  ps = 1.0 / 355687428096000.0 + u * ps;             // 1/17!
+  ps = -1.0 / 1307674368000.0 + u * ps;              // -1/15!
+  ps = 1.0 / 6227020800.0 + u * ps;                  // 1/13!
+  ps = -1.0 / 39916800.0 + u * ps;                   // -1/11!
+  ps = 1.0 / 362880.0 + u * ps;                      // 1/9!
+  ps = -1.0 / 5040.0 + u * ps;                       // -1/7!
+  ps = 1.0 / 120.0 + u * ps;                         // 1/5!
+  ps = -1.0 / 6.0 + u * ps;                          // -1/3!
+  const double s = r + r * u * ps;
+  double pc = 1.0 / 2432902008176640000.0;           // 1/20!
+  pc = -1.0 / 6402373705728000.0 + u * pc;           // -1/18!
+  pc = 1.0 / 20922789888000.0 + u * pc;              // 1/16!
+  pc = -1.0 / 87178291200.0 + u * pc;                // -1/14!
+  pc = 1.0 / 479001600.0 + u * pc;                   // 1/12!
+  pc = -1.0 / 3628800.0 + u * pc;                    // -1/10!
+  pc = 1.0 / 40320.0 + u * pc;                       // 1/8!
+  pc = -1.0 / 720.0 + u * pc;                        // -1/6!
+  pc = 1.0 / 24.0 + u * pc;                          // 1/4!
+  pc = -0.5 + u * pc;                                // -1/2!
+  const double c = 1.0 + u * pc;
+  const long quadrant = static_cast<long>(std::fmod(k, 4.0) + 4.0) % 4;
+  switch (quadrant) {
+    case 0: sin_x = s; cos_x = c; break;
+    case 1: sin_x = c; cos_x = -s; break;
+    case 2: sin_x = -s; cos_x = -c; break;
+    default: sin_x = -c; cos_x = s; break;
+  }
+}
 
 double wrap_to_pi(double angle_rad) {
   double r = std::remainder(angle_rad, 2.0 * kPi);  // in [-pi, pi]
@@ -34,12 +163,13 @@ double wrap_to_pi(double angle_rad) {
 }
 
 Mat3 rotation_about(const Vec3& unit_axis, double angle_rad) {
-  const double cos_t = std::cos(angle_rad);
-  const double sin_t = std::sin(angle_rad);
-  Mat3 skew;
-  skew << 0.0, -unit_axis.z(), unit_axis.y(), unit_axis.z(), 0.0, -unit_axis.x(), -unit_axis.y(),
-      unit_axis.x(), 0.0;
-  return Mat3::Identity() * cos_t + skew * sin_t + (unit_axis * unit_axis.transpose()) * (1.0 - cos_t);
+  double sin_t = 0.0;
+  double cos_t = 1.0;
+  portable_sincos(angle_rad, sin_t, cos_t);
+  // Column j is Rot(axis, angle) e_j.
+  Mat3 out;
+  for (int j = 0; j < 3; ++j) out.col(j) = rotate_about(unit_axis, cos_t, sin_t, Vec3::Unit(j));
+  return out;
 }
 
 ElbowAngleDecomposer::ElbowAngleDecomposer(const ElbowAngleParams& params) : params_(params) {
@@ -47,7 +177,8 @@ ElbowAngleDecomposer::ElbowAngleDecomposer(const ElbowAngleParams& params) : par
       params_.min_axis_separation_rad >= kPi / 2) {
     params_.min_axis_separation_rad = ElbowAngleParams{}.min_axis_separation_rad;
   }
-  min_sin_axis_angle_ = std::sin(params_.min_axis_separation_rad);
+  double cos_unused = 0.0;
+  portable_sincos(params_.min_axis_separation_rad, min_sin_axis_angle_, cos_unused);
 }
 
 bool ElbowAngleDecomposer::set_axes(const Mat3& r_zero_upper_from_fore,
@@ -57,34 +188,35 @@ bool ElbowAngleDecomposer::set_axes(const Mat3& r_zero_upper_from_fore,
       !pronation_axis_fore.allFinite()) {
     return false;
   }
-  const double flex_norm = flexion_axis_upper.norm();
-  const double pro_norm = pronation_axis_fore.norm();
+  const double flex_norm = norm3(flexion_axis_upper);
+  const double pro_norm = norm3(pronation_axis_fore);
   if (!(flex_norm > kMinAxisNorm) || !(pro_norm > kMinAxisNorm) || !std::isfinite(flex_norm) ||
       !std::isfinite(pro_norm)) {
     return false;
   }
-  const Mat3 gram = r_zero_upper_from_fore.transpose() * r_zero_upper_from_fore - Mat3::Identity();
+  const Mat3 gram = mul(Mat3(r_zero_upper_from_fore.transpose()), r_zero_upper_from_fore) - Mat3::Identity();
   if (!(gram.cwiseAbs().maxCoeff() <= kOrthonormalTolerance) ||
       !(r_zero_upper_from_fore.determinant() > 0.0)) {
     return false;
   }
 
   ElbowAngleCoefficients k;
-  k.flexion_axis_upper = flexion_axis_upper / flex_norm;
-  k.pronation_axis_fore = pronation_axis_fore / pro_norm;
-  k.pronation_axis_zero_upper = (r_zero_upper_from_fore * k.pronation_axis_fore).normalized();
-  const Vec3 cross = k.flexion_axis_upper.cross(k.pronation_axis_zero_upper);
-  k.sin_axis_angle = cross.norm();
-  k.cos_axis_angle = k.flexion_axis_upper.dot(k.pronation_axis_zero_upper);
+  k.flexion_axis_upper = scaled(flexion_axis_upper, 1.0 / flex_norm);
+  k.pronation_axis_fore = scaled(pronation_axis_fore, 1.0 / pro_norm);
+  const Vec3 b_zero = mul(r_zero_upper_from_fore, k.pronation_axis_fore);
+  k.pronation_axis_zero_upper = scaled(b_zero, 1.0 / norm3(b_zero));
+  const Vec3 cross = cross3(k.flexion_axis_upper, k.pronation_axis_zero_upper);
+  k.sin_axis_angle = norm3(cross);
+  k.cos_axis_angle = dot3(k.flexion_axis_upper, k.pronation_axis_zero_upper);
   // Both parallel and antiparallel pairs leave the flexion/pronation split undetermined.
   if (!(k.sin_axis_angle >= min_sin_axis_angle_) ||
       !(k.sin_axis_angle > 0.0)) {
     return false;
   }
-  k.axis_angle_rad = std::atan2(k.sin_axis_angle, k.cos_axis_angle);
-  k.carrying_axis_upper = cross / k.sin_axis_angle;
-  k.carrying_axis_zero_fore = r_zero_upper_from_fore.transpose() * k.carrying_axis_upper;
-  k.carrying_cross_pronation = k.carrying_axis_upper.cross(k.pronation_axis_zero_upper);
+  k.axis_angle_rad = portable_atan2(k.sin_axis_angle, k.cos_axis_angle);
+  k.carrying_axis_upper = scaled(cross, 1.0 / k.sin_axis_angle);
+  k.carrying_axis_zero_fore = mul_transposed(r_zero_upper_from_fore, k.carrying_axis_upper);
+  k.carrying_cross_pronation = cross3(k.carrying_axis_upper, k.pronation_axis_zero_upper);
 
   coeffs_ = k;
   r_zero_upper_from_fore_ = r_zero_upper_from_fore;
@@ -102,12 +234,12 @@ bool ElbowAngleDecomposer::decompose(const Mat3& r_upper_from_fore, ElbowAngles&
   // Q = R R0^T; Q b' = R b. Since Rot(b') fixes b' and Rot(a) fixes a:
   //   a . (Q b') = a . Rot(c, carry) b' = cos(carry + axis_angle).
   // gamma = angle(a, Q b') in [0, pi]; the branch carry = gamma - axis_angle has the smaller |carry|.
-  const Vec3 w = r_upper_from_fore * k.pronation_axis_fore;
-  const double gamma_sin = a.cross(w).norm();
-  const double gamma_cos = a.dot(w);
-  const double gamma_norm = std::hypot(gamma_sin, gamma_cos);
+  const Vec3 w = mul(r_upper_from_fore, k.pronation_axis_fore);
+  const double gamma_sin = norm3(cross3(a, w));
+  const double gamma_cos = dot3(a, w);
+  const double gamma_norm = std::sqrt(gamma_sin * gamma_sin + gamma_cos * gamma_cos);
   if (!(gamma_norm > 0.0) || !std::isfinite(gamma_norm)) return false;
-  const double gamma = std::atan2(gamma_sin, gamma_cos);
+  const double gamma = portable_atan2(gamma_sin, gamma_cos);
   const double carrying = gamma - k.axis_angle_rad;  // in (-pi, pi)
   const double cos_g = gamma_cos / gamma_norm;
   const double sin_g = gamma_sin / gamma_norm;
@@ -115,10 +247,10 @@ bool ElbowAngleDecomposer::decompose(const Mat3& r_upper_from_fore, ElbowAngles&
   const double sin_carry = sin_g * k.cos_axis_angle - cos_g * k.sin_axis_angle;
 
   // Flexion: the rotation about a taking v = Rot(c, carry) b' to w (both have the same a-component).
-  const Vec3 v = b_zero * cos_carry + k.carrying_cross_pronation * sin_carry;
-  const double flex_x = v.dot(w) - a.dot(v) * a.dot(w);
-  const double flex_y = a.dot(v.cross(w));
-  const double flex_norm = std::hypot(flex_x, flex_y);
+  const Vec3 v = scaled(b_zero, cos_carry) + scaled(k.carrying_cross_pronation, sin_carry);
+  const double flex_x = dot3(v, w) - dot3(a, v) * dot3(a, w);
+  const double flex_y = dot3(a, cross3(v, w));
+  const double flex_norm = std::sqrt(flex_x * flex_x + flex_y * flex_y);
   double flexion = 0.0;
   double cos_flex = 1.0;
   double sin_flex = 0.0;
@@ -132,10 +264,10 @@ bool ElbowAngleDecomposer::decompose(const Mat3& r_upper_from_fore, ElbowAngles&
 
   // Pronation from the residual Rot(b', pro) = Rot(c, -carry) Rot(a, -flex) Q, applied to c (which
   // is orthogonal to b'): y = Rot(b', pro) c = c cos(pro) + (b' x c) sin(pro).
-  const Vec3 q_c = r_upper_from_fore * k.carrying_axis_zero_fore;
+  const Vec3 q_c = mul(r_upper_from_fore, k.carrying_axis_zero_fore);
   const Vec3 u = rotate_about(a, cos_flex, -sin_flex, q_c);
   const Vec3 y = rotate_about(c, cos_carry, -sin_carry, u);
-  const double pronation = atan2_half_open(b_zero.dot(c.cross(y)), c.dot(y));
+  const double pronation = atan2_half_open(dot3(b_zero, cross3(c, y)), dot3(c, y));
 
   if (!std::isfinite(flexion) || !std::isfinite(pronation) || !std::isfinite(carrying)) return false;
   out.flexion_rad = flexion;
@@ -145,9 +277,12 @@ bool ElbowAngleDecomposer::decompose(const Mat3& r_upper_from_fore, ElbowAngles&
 }
 
 bool ElbowAngleDecomposer::decompose(const Quat& q_upper_from_fore, ElbowAngles& out) const {
-  const double norm = q_upper_from_fore.norm();
+  const Quat& q = q_upper_from_fore;
+  const double norm = std::sqrt(q.w() * q.w() + q.x() * q.x() + q.y() * q.y() + q.z() * q.z());
   if (!std::isfinite(norm) || !(norm > 0.0)) return false;
-  return decompose(Quat(q_upper_from_fore.coeffs() / norm).toRotationMatrix(), out);
+  const double inv = 1.0 / norm;
+  // Quaternion::toRotationMatrix is scalar code in Eigen (same bits everywhere).
+  return decompose(Quat(q.w() * inv, q.x() * inv, q.y() * inv, q.z() * inv).toRotationMatrix(), out);
 }
 
 bool ElbowAngleDecomposer::compose(const ElbowAngles& angles, Mat3& out) const {
@@ -155,9 +290,10 @@ bool ElbowAngleDecomposer::compose(const ElbowAngles& angles, Mat3& out) const {
       !std::isfinite(angles.carrying_rad)) {
     return false;
   }
-  out = rotation_about(coeffs_.flexion_axis_upper, angles.flexion_rad) *
-        rotation_about(coeffs_.carrying_axis_upper, angles.carrying_rad) * r_zero_upper_from_fore_ *
-        rotation_about(coeffs_.pronation_axis_fore, angles.pronation_rad);
+  out = mul(mul(mul(rotation_about(coeffs_.flexion_axis_upper, angles.flexion_rad),
+                    rotation_about(coeffs_.carrying_axis_upper, angles.carrying_rad)),
+                r_zero_upper_from_fore_),
+            rotation_about(coeffs_.pronation_axis_fore, angles.pronation_rad));
   return true;
 }
 
@@ -187,9 +323,9 @@ bool sign_pronation_axis_proximal(const Vec3& pronation_axis_fore, const Vec3& a
       !std::isfinite(min_abs_cos)) {
     return false;
   }
-  const double norms = pronation_axis_fore.norm() * acc_dir_fore_zero.norm();
+  const double norms = norm3(pronation_axis_fore) * norm3(acc_dir_fore_zero);
   if (!(norms > 0.0) || !std::isfinite(norms)) return false;
-  const double cos_up = pronation_axis_fore.dot(acc_dir_fore_zero) / norms;
+  const double cos_up = dot3(pronation_axis_fore, acc_dir_fore_zero) / norms;
   if (!(std::fabs(cos_up) >= min_abs_cos)) return false;
   out = cos_up > 0.0 ? pronation_axis_fore : Vec3(-pronation_axis_fore);
   return true;

@@ -1,6 +1,8 @@
 // Zero-pose detector (elbowcal/zero_pose.hpp).
 #include "elbowcal/zero_pose.hpp"
 
+#include "elbowcal/elbow_angles.hpp"  // portable_sincos
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -12,6 +14,14 @@ namespace {
 // A quaternion input shorter or longer than this is not a (scaled) rotation: treat as bad.
 constexpr double kMinQuatNorm = 0.5;
 constexpr double kMaxQuatNorm = 2.0;
+
+// Scalar reductions in a fixed order: Eigen's vectorised reductions sum in a different order from
+// scalar builds (armhf has no double SIMD), which would change the zero pose's last bits.
+inline double sq3(const Vec3& v) { return v(0) * v(0) + v(1) * v(1) + v(2) * v(2); }
+inline double dot4(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+  return a(0) * b(0) + a(1) * b(1) + a(2) * b(2) + a(3) * b(3);
+}
+inline double norm4(const Eigen::Vector4d& a) { return std::sqrt(dot4(a, a)); }
 
 double positive_or(double value, double fallback) {
   return (std::isfinite(value) && value > 0.0) ? value : fallback;
@@ -80,7 +90,9 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   const double acc_max = kGravity_m_s2 + params_.acc_norm_tolerance_m_s2;
   coeffs_.acc_norm_min_sq = acc_min * acc_min;
   coeffs_.acc_norm_max_sq = acc_max * acc_max;
-  coeffs_.rotation_min_abs_dot = std::cos(0.5 * params_.rotation_deviation_threshold_rad);
+  double sin_unused = 0.0;
+  portable_sincos(0.5 * params_.rotation_deviation_threshold_rad, sin_unused,
+                  coeffs_.rotation_min_abs_dot);  // libm's cos differs across platforms
 }
 
 void ZeroPoseDetector::clear_run() {
@@ -149,35 +161,35 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
                                       const Eigen::Vector4d& q) const {
   // The gyro sample is already in the gyro ring (gyro_count >= 1).
   const double inv_gyro_count = 1.0 / static_cast<double>(state_.gyro_count);
-  if (gyr_upper.squaredNorm() > coeffs_.gyro_spike_threshold_sq ||
-      (state_.gyro_upper_sum_rad_s * inv_gyro_count).squaredNorm() > coeffs_.gyro_threshold_sq) {
+  if (sq3(gyr_upper) > coeffs_.gyro_spike_threshold_sq ||
+      sq3(state_.gyro_upper_sum_rad_s * inv_gyro_count) > coeffs_.gyro_threshold_sq) {
     return StillCheck::upper_rotating;
   }
-  if (gyr_fore.squaredNorm() > coeffs_.gyro_spike_threshold_sq ||
-      (state_.gyro_fore_sum_rad_s * inv_gyro_count).squaredNorm() > coeffs_.gyro_threshold_sq) {
+  if (sq3(gyr_fore) > coeffs_.gyro_spike_threshold_sq ||
+      sq3(state_.gyro_fore_sum_rad_s * inv_gyro_count) > coeffs_.gyro_threshold_sq) {
     return StillCheck::fore_rotating;
   }
-  const double acc_upper_sq = acc_upper.squaredNorm();
+  const double acc_upper_sq = sq3(acc_upper);
   if (acc_upper_sq < coeffs_.acc_norm_min_sq || acc_upper_sq > coeffs_.acc_norm_max_sq) {
     return StillCheck::upper_acc_norm;
   }
-  const double acc_fore_sq = acc_fore.squaredNorm();
+  const double acc_fore_sq = sq3(acc_fore);
   if (acc_fore_sq < coeffs_.acc_norm_min_sq || acc_fore_sq > coeffs_.acc_norm_max_sq) {
     return StillCheck::fore_acc_norm;
   }
   if (state_.window_count == 0) return StillCheck::still;
   const double inv_count = 1.0 / static_cast<double>(state_.window_count);
-  if ((acc_upper - state_.acc_upper_sum_m_s2 * inv_count).squaredNorm() >
+  if (sq3(acc_upper - state_.acc_upper_sum_m_s2 * inv_count) >
       coeffs_.acc_deviation_threshold_sq) {
     return StillCheck::upper_acc_changing;
   }
-  if ((acc_fore - state_.acc_fore_sum_m_s2 * inv_count).squaredNorm() >
+  if (sq3(acc_fore - state_.acc_fore_sum_m_s2 * inv_count) >
       coeffs_.acc_deviation_threshold_sq) {
     return StillCheck::fore_acc_changing;
   }
   // |q . mean| = cos(angle/2) between the two rotations; the aligned window sum is never near zero.
-  const double sum_norm = state_.q_sum.norm();
-  if (!(std::fabs(q.dot(state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) {
+  const double sum_norm = norm4(state_.q_sum);
+  if (!(std::fabs(dot4(q, state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) {
     return StillCheck::relative_rotation_changing;
   }
   return StillCheck::still;
@@ -186,7 +198,7 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
 void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_upper,
                                   const Vec3& acc_fore) {
   // q and -q are the same rotation: align to the window before summing, or the mean cancels.
-  const Eigen::Vector4d aligned = (state_.window_count > 0 && q.dot(state_.q_sum) < 0.0) ? -q : q;
+  const Eigen::Vector4d aligned = (state_.window_count > 0 && dot4(q, state_.q_sum) < 0.0) ? -q : q;
   if (state_.window_count >= coeffs_.hold_samples) {
     const ZeroPoseState::StillSample& oldest = state_.window[state_.window_head];
     state_.q_sum -= oldest.q_wxyz;
@@ -223,7 +235,7 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
 
 void ZeroPoseDetector::write_zero() {
   const double n = static_cast<double>(state_.window_count);
-  const double sum_norm = state_.q_sum.norm();
+  const double sum_norm = norm4(state_.q_sum);
   if (!(sum_norm > 0.0) || !std::isfinite(sum_norm)) return;  // unreachable for aligned samples
   Eigen::Vector4d mean = state_.q_sum / sum_norm;
   if (mean(0) < 0.0) mean = -mean;
@@ -232,8 +244,8 @@ void ZeroPoseDetector::write_zero() {
   z.r_upper_from_fore = z.q_upper_from_fore.toRotationMatrix();
   const Vec3 acc_upper = state_.acc_upper_sum_m_s2 / n;
   const Vec3 acc_fore = state_.acc_fore_sum_m_s2 / n;
-  z.acc_norm_upper_m_s2 = acc_upper.norm();
-  z.acc_norm_fore_m_s2 = acc_fore.norm();
+  z.acc_norm_upper_m_s2 = std::sqrt(sq3(acc_upper));
+  z.acc_norm_fore_m_s2 = std::sqrt(sq3(acc_fore));
   if (z.acc_norm_upper_m_s2 > 0.0) z.acc_dir_upper = acc_upper / z.acc_norm_upper_m_s2;
   if (z.acc_norm_fore_m_s2 > 0.0) z.acc_dir_fore = acc_fore / z.acc_norm_fore_m_s2;
   // |sum q| / n is the mean of cos(angle_i / 2) about the mean; cos(x/2) ~ 1 - x^2/8.
@@ -259,7 +271,7 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
   ++state_.sample_index;
   Eigen::Vector4d q(q_upper_from_fore.w(), q_upper_from_fore.x(), q_upper_from_fore.y(),
                     q_upper_from_fore.z());
-  const double q_norm = q.norm();
+  const double q_norm = norm4(q);
   const bool finite = gyr_upper_rad_s.allFinite() && acc_upper_m_s2.allFinite() &&
                       gyr_fore_rad_s.allFinite() && acc_fore_m_s2.allFinite() && q.allFinite();
   if (!finite || !(q_norm >= kMinQuatNorm && q_norm <= kMaxQuatNorm)) {
