@@ -112,12 +112,12 @@ int usage_error(const std::string& message) {
 /// Returns -1 on success, else the exit code.
 int parse_args(int argc, char** argv, Options& opt) {
   bool have_input = false;
+  bool have_output = false;
   for (int i = 1; i < argc; ++i) {
     const std::string_view arg = argv[i];
-    auto value = [&](const char* name, std::string& out) -> bool {
+    auto value = [&](std::string& out) -> bool {  // the option's argument
       if (i + 1 >= argc) return false;
       out = argv[++i];
-      (void)name;
       return true;
     };
     std::string v;
@@ -125,11 +125,12 @@ int parse_args(int argc, char** argv, Options& opt) {
       std::fputs(kUsage, stdout);
       return kExitOk;
     } else if (arg == "-o" || arg == "--output") {
-      if (!value("-o", v) || v.empty()) return usage_error("-o needs a file name");
-      if (!opt.output.empty()) return usage_error("-o given twice");
+      if (!value(v) || v.empty()) return usage_error("-o needs a file name");
+      if (have_output) return usage_error("-o given twice");
+      have_output = true;
       opt.output = v == "-" ? std::string() : v;  // "-o -" is stdout
     } else if (arg == "--side") {
-      if (!value("--side", v)) return usage_error("--side needs left or right");
+      if (!value(v)) return usage_error("--side needs left or right");
       if (v == "left") {
         opt.side = ArmSide::left;
       } else if (v == "right") {
@@ -138,7 +139,7 @@ int parse_args(int argc, char** argv, Options& opt) {
         return usage_error("--side must be left or right, not \"" + v + "\"");
       }
     } else if (arg == "--heading") {
-      if (!value("--heading", v)) return usage_error("--heading needs 6d, 9d or auto");
+      if (!value(v)) return usage_error("--heading needs 6d, 9d or auto");
       if (v == "6d") {
         opt.heading = HeadingOption::six_d;
       } else if (v == "9d") {
@@ -154,7 +155,7 @@ int parse_args(int argc, char** argv, Options& opt) {
     } else if (arg == "--quiet" || arg == "-q") {
       opt.quiet = true;
     } else if (arg == "--summary-json") {
-      if (!value("--summary-json", v) || v.empty()) return usage_error("--summary-json needs a file name");
+      if (!value(v) || v.empty()) return usage_error("--summary-json needs a file name");
       opt.summary_json = v;
     } else if (arg.size() > 1 && arg.front() == '-') {
       return usage_error("unknown option \"" + std::string(arg) + "\"");
