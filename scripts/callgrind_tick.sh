@@ -9,7 +9,7 @@ out=$(mktemp -d)
 for m in "${windows[@]}"; do
   valgrind --tool=callgrind --instr-atstart=no --callgrind-out-file="$out/cg.$m" \
     "$build/benchmarks/bench_tick" --callgrind "$m" "$ticks" > /dev/null 2> "$out/log.$m"
-  total=$(grep -E '^(summary|totals):' "$out/cg.$m" | head -1 | awk '{print $2}')
+  total=$(grep -E '^totals:' "$out/cg.$m" | tail -1 | awk '{print $2}')
   echo "M=$m: $((total / ticks)) instructions per tick ($total over $ticks ticks)"
 done
 rm -rf "$out"
