@@ -6,7 +6,10 @@
 //  - SIGUSR1 re-zeroes; the raw log never overwrites a file; --check-config exit codes.
 #include <gtest/gtest.h>
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/stat.h>
@@ -314,6 +317,46 @@ TEST(FirmwareE2E, MissingBusIsAClearErrorNotACrash) {
   const std::string err = read_file(dir / "err.txt");
   EXPECT_NE(err.find("/dev/i2c-1"), std::string::npos) << err;
   EXPECT_NE(err.find("upper"), std::string::npos) << err;
+}
+
+}  // namespace
+
+namespace {
+
+TEST(FirmwareE2E, UdpDatagramsMirrorTheJsonStream) {
+  const int sock = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(sock, 0);
+  int rcvbuf = 4 << 20;
+  ::setsockopt(sock, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  socklen_t len = sizeof addr;
+  ASSERT_EQ(::getsockname(sock, reinterpret_cast<sockaddr*>(&addr), &len), 0);
+  const std::string port = std::to_string(ntohs(addr.sin_port));
+
+  TempDir dir;
+  const int rc = run({kElbowd, "--simulate", "--duration", "3", "--speed", "5", "--stdout", "json", "--udp",
+                      "127.0.0.1:" + port, "--no-realtime"},
+                     dir / "out.jsonl", dir / "err.txt");
+  ASSERT_EQ(rc, 0) << read_file(dir / "err.txt");
+  const std::vector<std::string> json = lines_of(read_file(dir / "out.jsonl"));
+  ASSERT_GT(json.size(), 100u);
+  std::vector<std::string> datagrams;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = ::recv(sock, buf, sizeof buf, MSG_DONTWAIT);
+    if (n <= 0) break;
+    datagrams.emplace_back(buf, static_cast<std::size_t>(n));
+  }
+  ::close(sock);
+  ASSERT_EQ(datagrams.size(), json.size());
+  for (std::size_t i = 0; i < json.size(); ++i) {
+    ASSERT_EQ(json[i].front(), '{');
+    ASSERT_EQ(datagrams[i], json[i] + "\n") << "row " << i;
+  }
 }
 
 }  // namespace

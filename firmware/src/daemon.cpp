@@ -459,7 +459,11 @@ int Daemon::run() {
   ok = ok && tick_thread.start("elbowd-tick", rt, true, [&] {
     while (!stop_tick.load(std::memory_order_acquire)) {
       const uint64_t expirations = board_.timer->wait();
-      if (expirations == 0) continue;  // timer error: counted by the timer; try again
+      if (expirations == 0) {
+        // Timer error: back off one period so a broken timer cannot spin a SCHED_FIFO thread.
+        clock.sleep_until_ns(clock.now_ns() + period_ns);
+        continue;
+      }
       processor.on_timer(first_tick_ns, period_ns, expirations);
     }
   }, error);
