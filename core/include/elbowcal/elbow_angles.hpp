@@ -12,8 +12,8 @@
 //
 // Every rotation has such a decomposition (c is orthogonal to both a and b'); of its two branches the
 // one with the smaller |carrying| is returned, so R = R0 gives (0, 0, 0). Angles are in (-pi, pi].
-// Cost per call: two 3x3 mat-vec products, ~250 flops incl. 2 portable atan2, 2 sqrt; no allocation,
-// no throw, no libm transcendental (bit-identical across platforms).
+// Cost per call: two 3x3 mat-vec products, 3 portable atan2 (~60 flops each), 3 sqrt, ~150 other
+// flops; no allocation, no throw, no libm transcendental (bit-identical across platforms).
 #pragma once
 
 #include "elbowcal/types.hpp"
