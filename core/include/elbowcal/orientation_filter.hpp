@@ -576,8 +576,9 @@ class OrientationFilter {
     const V me = rotate(q6, m);
     const T norm2 = dot(me, me);
     if (!(norm2 > cst(1e-8))) return;
-    const T norm = ScalarTraits<T>::sqrt(norm2);
-    const T sin_dip = me.z / norm;
+    const T inv_norm = one / ScalarTraits<T>::sqrt(norm2);
+    const T norm = norm2 * inv_norm;
+    const T sin_dip = me.z * inv_norm;
 
     // --- Disturbance detection: norm and dip against a slowly adapting reference.
     if (!s.mag_seen) {
@@ -701,16 +702,14 @@ class OrientationFilter {
     ew = ew * inv;
     ez = ez * inv;
     // Fraction `gain` of that rotation, by normalised linear interpolation from the identity.
-    T pw = one - gain + gain * ew;
-    T pz = gain * ez;
-    const T pinv = one / ScalarTraits<T>::sqrt(pw * pw + pz * pz);
-    pw = pw * pinv;
-    pz = pz * pinv;
-    T nw = pw * hw - pz * hz;
-    T nz = pw * hz + pz * hw;
-    const T f = (cst(3.0) - (nw * nw + nz * nz)) * cst(0.5);
-    s.heading_w = nw * f;
-    s.heading_z = nz * f;
+    // Its norm^2 is 1 - 2 gain (1 - gain) (1 - ew): close to 1 for the small steady-state gain, so
+    // the composed heading is renormalised by the Newton step (exactly only during start-up).
+    const T pw = one - gain + gain * ew;
+    const T pz = gain * ez;
+    Q heading{pw * hw - pz * hz, T{}, T{}, pw * hz + pz * hw};
+    renormalize_near_unit(heading, cst(3.0), cst(0.5));
+    s.heading_w = heading.w;
+    s.heading_z = heading.z;
     s.mag_samples = inc(s.mag_samples);
 
     // --- Heading correction as a bias measurement (about the vertical of E').
