@@ -360,3 +360,27 @@ TEST(FirmwareE2E, UdpDatagramsMirrorTheJsonStream) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(FirmwareE2E, RealtimeNotPermittedGivesExactlyOneWarning) {
+  // Without CAP_SYS_NICE / CAP_IPC_LOCK and with the default limits, SCHED_FIFO and mlockall are not
+  // permitted: elbowd must run anyway and say so in one warning line.
+  std::vector<std::string> args;
+  if (::geteuid() == 0) {
+    if (!exists("/usr/bin/setpriv")) GTEST_SKIP() << "root and no setpriv to drop the capabilities";
+    args = {"/usr/bin/setpriv", "--inh-caps=-all", "--ambient-caps=-all", "--bounding-set=-all", "--"};
+  }
+  TempDir dir;
+  args.insert(args.end(), {kElbowd, "--simulate", "--duration", "2", "--speed", "4"});
+  ASSERT_EQ(run(args, dir / "out.csv", dir / "err.txt"), 0) << read_file(dir / "err.txt");
+  const std::string err = read_file(dir / "err.txt");
+  int warnings = 0;
+  for (const auto& l : lines_of(err)) warnings += l.find("warning") != std::string::npos ? 1 : 0;
+  if (warnings == 0 && ::geteuid() != 0) GTEST_SKIP() << "this user is permitted real time (rtprio/memlock limits)";
+  EXPECT_EQ(warnings, 1) << err;
+  EXPECT_NE(err.find("SCHED_FIFO"), std::string::npos) << err;
+  EXPECT_GT(data_rows(read_file(dir / "out.csv")), 100u);
+}
+
+}  // namespace

@@ -471,6 +471,7 @@ int Daemon::run() {
   acq_rt.priority = rt.priority < 98 ? rt.priority + 1 : rt.priority;
   ok = ok && acq_thread.start("elbowd-acq", acq_rt, true, [&] { acquisition.run(stop_acquisition); }, error);
   if (!ok) std::fprintf(stderr, "elbowd: %s\n", error.c_str());
+  report_realtime_problems();  // the one fallback warning, naming everything that was not permitted
 
   // ---- control loop -----------------------------------------------------------------------------
   Debouncer debouncer({cfg.debounce_ms * 1'000'000});

@@ -30,16 +30,19 @@ inline constexpr std::size_t kThreadStackBytes = 1024 * 1024;
 /// Bytes of stack touched at thread start so the tick never page-faults on it [bytes].
 inline constexpr std::size_t kPrefaultStackBytes = 128 * 1024;
 
-/// mlockall(MCL_CURRENT | MCL_FUTURE). False (and one warning) when not permitted.
+/// mlockall(MCL_CURRENT | MCL_FUTURE). False (problem noted) when not permitted.
 bool lock_memory(const RealtimeParams& params);
 
-/// Prints `message` to stderr once per process (the real-time fallback warning).
-void warn_realtime_once(const std::string& message);
-/// True when the warning was printed (for the exit summary and tests).
+/// Records why a real-time feature is unavailable (main thread, during start-up).
+void note_realtime_problem(const std::string& why);
+/// Prints the ONE fallback warning naming every recorded problem (once per process; later calls
+/// print nothing). Returns true when there was something to warn about.
+bool report_realtime_problems();
+/// True when the warning was printed (for tests).
 bool realtime_warning_printed();
 
-/// A joinable thread with a fixed stack, started SCHED_FIFO when permitted (else SCHED_OTHER after
-/// the one warning). The body runs after the stack was prefaulted.
+/// A joinable thread with a fixed stack, started SCHED_FIFO when permitted (else SCHED_OTHER, problem
+/// noted), pinned through its attributes. The body runs after the stack was prefaulted.
 class RtThread {
  public:
   RtThread() = default;
