@@ -16,6 +16,9 @@ set(ELBOWCAL_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined or thr
 # Same arithmetic on every host: no FMA contraction, so a recording replays bit-identically on the
 # device (aarch64/armhf) and on an x86 laptop.
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -ffp-contract=off)
+# Eigen's NEON kernels call fused multiply-add intrinsics directly (vfmaq) and reduce in a different
+# order than SSE or scalar code, which -ffp-contract=off cannot stop: scalar Eigen on every target.
+add_compile_definitions(EIGEN_DONT_VECTORIZE)
 if(ELBOWCAL_WERROR)
   add_compile_options(-Werror)
 endif()
