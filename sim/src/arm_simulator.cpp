@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/sim/scalar_linalg.hpp"
 
 namespace elbowcal::sim {
 
@@ -32,20 +33,20 @@ struct ChainBuilder {
   Vec3 body_rate = Vec3::Zero();   // [rad/s], in the chain's final (rightmost) frame
   Vec3 body_accel = Vec3::Zero();  // [rad/s^2], same frame
 
-  void constant(const Mat3& c) { tail = c * tail; }
+  void constant(const Mat3& c) { tail = scalar::mul(c, tail); }
   void joint(const Vec3& axis, const Scalar3& angle) {
-    const Vec3 v = tail.transpose() * axis;
+    const Vec3 v = scalar::mul_transposed(tail, axis);
     const Vec3 term = v * angle.rate;
-    body_accel += v * angle.accel - body_rate.cross(term);
+    body_accel += v * angle.accel - scalar::cross(body_rate, term);
     body_rate += term;
-    tail = rotation(axis, angle.value) * tail;
+    tail = scalar::mul(rotation(axis, angle.value), tail);
   }
 };
 
 // Acceleration in the parent frame of a point fixed at r in a frame with orientation R, body rate w
 // and body angular acceleration dw: R (dw x r + w x (w x r)).
 Vec3 rigid_point_accel(const Mat3& r_parent, const Vec3& w, const Vec3& dw, const Vec3& r) {
-  return r_parent * (dw.cross(r) + w.cross(w.cross(r)));
+  return scalar::mul(r_parent, Vec3(scalar::cross(dw, r) + scalar::cross(w, scalar::cross(w, r))));
 }
 
 // Body frame B (and the upper arm U at zero shoulder angles): x anterior, y up, z to the right.
@@ -78,8 +79,8 @@ MultiSine draw_multisine(Rng& rng, std::size_t terms, double amplitude, double f
 
 Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
   const Vec3 helper = std::abs(bone_axis.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ();
-  const Vec3 p1 = bone_axis.cross(helper).normalized();
-  const Vec3 p2 = bone_axis.cross(p1);
+  const Vec3 p1 = scalar::normalized(scalar::cross(bone_axis, helper));
+  const Vec3 p2 = scalar::cross(bone_axis, p1);
   const double around = rng.uniform(0.0, 2.0 * kPi);
   return radius_m * (portable_cos(around) * p1 + portable_sin(around) * p2);
 }
@@ -251,11 +252,11 @@ ArmSimulator::ArmSimulator(const SimParams& params)
 }
 
 Vec3 ArmSimulator::flexion_axis_imu1() const {
-  return model_.mounting_upper.conjugate() * model_.flexion_axis_segment;
+  return scalar::mul_transposed(scalar::to_matrix(model_.mounting_upper), model_.flexion_axis_segment);
 }
 
 Vec3 ArmSimulator::pronation_axis_imu2() const {
-  return model_.mounting_fore.conjugate() * model_.pronation_axis_segment;
+  return scalar::mul_transposed(scalar::to_matrix(model_.mounting_fore), model_.pronation_axis_segment);
 }
 
 ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
@@ -339,12 +340,12 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   body.joint(Vec3::UnitZ(), heading);
 
   // Sensors are fixed in their segments: R(E<-S) = R(E<-segment) M, rate M^T w.
-  const Mat3 imu1_to_upper = model_.mounting_upper.toRotationMatrix();
-  const Mat3 imu2_to_fore = model_.mounting_fore.toRotationMatrix();
-  pose.imu1_to_enu = upper_arm.tail * imu1_to_upper;
-  pose.imu2_to_enu = forearm.tail * imu2_to_fore;
-  pose.imu1_rate_rad_s = imu1_to_upper.transpose() * upper_arm.body_rate;
-  pose.imu2_rate_rad_s = imu2_to_fore.transpose() * forearm.body_rate;
+  const Mat3 imu1_to_upper = scalar::to_matrix(model_.mounting_upper);
+  const Mat3 imu2_to_fore = scalar::to_matrix(model_.mounting_fore);
+  pose.imu1_to_enu = scalar::mul(upper_arm.tail, imu1_to_upper);
+  pose.imu2_to_enu = scalar::mul(forearm.tail, imu2_to_fore);
+  pose.imu1_rate_rad_s = scalar::mul_transposed(imu1_to_upper, upper_arm.body_rate);
+  pose.imu2_rate_rad_s = scalar::mul_transposed(imu2_to_fore, forearm.body_rate);
 
   // Positions: the trunk sways, the shoulder sits on a circle around the trunk's vertical axis.
   Vec3 trunk = model_.trunk_centre_m;
@@ -357,10 +358,10 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   const double side_sign = params_.side == ArmSide::right ? 1.0 : -1.0;
   const Vec3 shoulder_in_body(0.0, 0.45, side_sign * params_.geometry.shoulder_from_trunk_axis_m);
   const Vec3 elbow_in_upper(0.0, -params_.geometry.upper_arm_length_m, 0.0);
-  const Vec3 shoulder = trunk + body.tail * shoulder_in_body;
-  const Vec3 elbow = shoulder + upper_arm.tail * elbow_in_upper;
-  pose.imu1_position_m = shoulder + upper_arm.tail * model_.imu1_position_segment_m;
-  pose.imu2_position_m = elbow + forearm.tail * model_.imu2_position_segment_m;
+  const Vec3 shoulder = trunk + scalar::mul(body.tail, shoulder_in_body);
+  const Vec3 elbow = shoulder + scalar::mul(upper_arm.tail, elbow_in_upper);
+  pose.imu1_position_m = shoulder + scalar::mul(upper_arm.tail, model_.imu1_position_segment_m);
+  pose.imu2_position_m = elbow + scalar::mul(forearm.tail, model_.imu2_position_segment_m);
 
   // Linear accelerations, analytic: each point's acceleration relative to its segment's origin is a
   // rigid-body term; the origins chain trunk -> shoulder -> elbow.
@@ -384,7 +385,7 @@ Vec3 ArmSimulator::field_at(Sensor sensor, double t_s, double& angle_deg) const 
     const double w = smooth_window(t_s, d.start_s, d.duration_s, d.edge_s);
     if (w == 0.0) continue;
     const double angle = w * d.angle_deg;
-    field = rotation(d.axis_enu.normalized(), angle * kRadPerDeg) * field;
+    field = scalar::mul(rotation(scalar::normalized(d.axis_enu), angle * kRadPerDeg), field);
     angle_deg += angle;
   }
   return field;
@@ -399,16 +400,16 @@ PhysicalState ArmSimulator::physical_at(double t_s) const {
 
   const Vec3 gravity_up(0.0, 0.0, kGravity_m_s2);
 
-  st.upper.orientation = Quat(pose.imu1_to_enu).normalized();
-  st.fore.orientation = Quat(pose.imu2_to_enu).normalized();
+  st.upper.orientation = scalar::to_quat(pose.imu1_to_enu);
+  st.fore.orientation = scalar::to_quat(pose.imu2_to_enu);
   st.upper.gyr_rad_s = pose.imu1_rate_rad_s;
   st.fore.gyr_rad_s = pose.imu2_rate_rad_s;
-  st.upper.acc_m_s2 = pose.imu1_to_enu.transpose() * (pose.imu1_accel_m_s2 + gravity_up);
-  st.fore.acc_m_s2 = pose.imu2_to_enu.transpose() * (pose.imu2_accel_m_s2 + gravity_up);
+  st.upper.acc_m_s2 = scalar::mul_transposed(pose.imu1_to_enu, Vec3(pose.imu1_accel_m_s2 + gravity_up));
+  st.fore.acc_m_s2 = scalar::mul_transposed(pose.imu2_to_enu, Vec3(pose.imu2_accel_m_s2 + gravity_up));
   st.upper.position_m = pose.imu1_position_m;
   st.fore.position_m = pose.imu2_position_m;
-  st.upper.mag_uT = pose.imu1_to_enu.transpose() * field_at(Sensor::upper, t_s, st.upper.mag_disturbance_deg);
-  st.fore.mag_uT = pose.imu2_to_enu.transpose() * field_at(Sensor::fore, t_s, st.fore.mag_disturbance_deg);
+  st.upper.mag_uT = scalar::mul_transposed(pose.imu1_to_enu, field_at(Sensor::upper, t_s, st.upper.mag_disturbance_deg));
+  st.fore.mag_uT = scalar::mul_transposed(pose.imu2_to_enu, field_at(Sensor::fore, t_s, st.fore.mag_disturbance_deg));
 
   const double side_sign = params_.side == ArmSide::right ? 1.0 : -1.0;
   st.flexion_true_deg = pose.flexion_offset_rad * kDegPerRad;

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/sim/scalar_linalg.hpp"
 
 namespace elbowcal::sim {
 
@@ -48,7 +49,7 @@ Vec3 Rng::unit_vector() {
   // Normalised Gaussian vector: isotropic. Rejects the (practically impossible) tiny vectors.
   for (;;) {
     const Vec3 v = normal3(1.0);
-    const double n = v.norm();
+    const double n = scalar::norm(v);
     if (n > 1e-6) return v / n;
   }
 }
@@ -65,20 +66,19 @@ Quat Rng::rotation() {
   portable_sincos(a2, s2, c2);
   portable_sincos(a3, s3, c3);
   Quat q(r2 * c3, r1 * s2, r1 * c2, r2 * s3);
-  q.normalize();
-  return q;
+  return scalar::normalized(q);
 }
 
 Vec3 Rng::tilted(const Vec3& axis, double max_angle_rad) {
-  const Vec3 n = axis.normalized();
+  const Vec3 n = scalar::normalized(axis);
   // Any unit vector perpendicular to n, then a random direction around n.
   const Vec3 helper = std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
-  const Vec3 p1 = n.cross(helper).normalized();
-  const Vec3 p2 = n.cross(p1);
+  const Vec3 p1 = scalar::normalized(scalar::cross(n, helper));
+  const Vec3 p2 = scalar::cross(n, p1);
   const double around = 2.0 * kPi * uniform01();
   const double tilt = max_angle_rad * std::sqrt(uniform01());
   const Vec3 dir = portable_cos(around) * p1 + portable_sin(around) * p2;
-  return (portable_cos(tilt) * n + portable_sin(tilt) * dir).normalized();
+  return scalar::normalized(Vec3(portable_cos(tilt) * n + portable_sin(tilt) * dir));
 }
 
 }  // namespace elbowcal::sim
