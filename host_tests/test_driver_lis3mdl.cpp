@@ -84,6 +84,13 @@ TEST(DriverLis3mdl, InitSequenceWritesExactlyTheTable) {
   }
   EXPECT_EQ(rig.model.configured_odr_hz(), 155.0);
   EXPECT_DOUBLE_EQ(rig.mag.odr_hz(), 155.0);
+  const auto table = rig.mag.configuration();
+  ASSERT_EQ(table.size(), drv::kLis3mdlDefaultConfiguration.size());
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    EXPECT_EQ(table[i].reg, drv::kLis3mdlDefaultConfiguration[i].reg);
+    EXPECT_EQ(table[i].set_bits, drv::kLis3mdlDefaultConfiguration[i].set_bits);
+    EXPECT_EQ(table[i].clear_bits, drv::kLis3mdlDefaultConfiguration[i].clear_bits);
+  }
 }
 
 TEST(DriverLis3mdl, ConversionsAtEveryFullScaleOverI2cAndSpi) {

@@ -87,6 +87,12 @@ TEST(DriverLsm6dso, DefaultTableIsTheDatasheetConfiguration) {
   const auto table = rig.imu.configuration();
   ASSERT_EQ(table.size(), 7u);
   for (const drv::RegisterSetting& s : table) EXPECT_EQ(s.set_bits & s.clear_bits, 0) << "reg " << int(s.reg);
+  // The driver applies the constexpr default table.
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    EXPECT_EQ(table[i].reg, drv::kLsm6dsoDefaultConfiguration[i].reg);
+    EXPECT_EQ(table[i].set_bits, drv::kLsm6dsoDefaultConfiguration[i].set_bits);
+    EXPECT_EQ(table[i].clear_bits, drv::kLsm6dsoDefaultConfiguration[i].clear_bits);
+  }
   // Every bit of CTRL1_XL, CTRL2_G and INT1_CTRL is decided.
   for (const drv::RegisterSetting& s : table) {
     if (s.reg == 0x10 || s.reg == 0x11 || s.reg == 0x0D) {

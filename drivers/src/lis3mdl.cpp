@@ -57,23 +57,8 @@ Lis3mdl::Lis3mdl(hal::RegisterDevice& device, const hal::MonotonicClock& clock, 
   odr_hz_ = rate_hz(params);
   period_ns_ = static_cast<int64_t>(std::llround(1e9 / odr_hz_));
   scale_ = reg::kMicroTeslaPerGauss / fs.lsb_per_gauss;
-  const auto om = static_cast<uint8_t>(params.mode);
-  const auto r1 = static_cast<uint8_t>((params.temperature ? reg::kTempEn : 0) | (om << reg::kOmShift) |
-                                       (params.fast_odr ? reg::kFastOdr : (params.do_code << reg::kDoShift)));
-  const auto r2 = static_cast<uint8_t>(fs.code << reg::kFsShift);
-  const auto r4 = static_cast<uint8_t>(om << reg::kOmzShift);
-  settings_ = {{
-      // Full scale; REBOOT, SOFT_RST and the reserved bits 0.
-      {reg::kCtrlReg2, r2, static_cast<uint8_t>(~r2)},
-      // Z-axis operating mode as X/Y; little-endian output (BLE = 0).
-      {reg::kCtrlReg4, r4, static_cast<uint8_t>(~r4)},
-      // BDU: no torn samples; FAST_READ off (we read all 6 bytes).
-      {reg::kCtrlReg5, reg::kBdu, static_cast<uint8_t>(~reg::kBdu)},
-      // Temperature, X/Y operating mode, rate; self-test off.
-      {reg::kCtrlReg1, r1, static_cast<uint8_t>(~r1)},
-      // Continuous conversion last: MD = 00, LP = 0, 4-wire SPI.
-      {reg::kCtrlReg3, 0x00, 0xFF},
-  }};
+  settings_ = lis3mdl_configuration(static_cast<uint8_t>(params.mode), params.fast_odr, params.do_code, fs.code,
+                                    params.temperature);
   table_ = settings_;
 }
 

@@ -91,28 +91,7 @@ Lsm6dso::Lsm6dso(hal::RegisterDevice& device, const hal::MonotonicClock& clock, 
   acc_scale_ = acc.mg_per_lsb * 1e-3 * kStandardGravity_m_s2;
   gyr_scale_ = gyr.mdps_per_lsb * 1e-3 * kRadPerDeg;
 
-  const auto xl = static_cast<uint8_t>((odr.code << reg::kOdrShift) | (acc.fs_code << reg::kFsXlShift));
-  const auto g = static_cast<uint8_t>((odr.code << reg::kOdrShift) | (gyr.fs_code << reg::kFsGShift));
-  // Order: interface first (BDU before any data), then full-scale mode, rates, and INT1 last.
-  settings_ = {{
-      // BDU + IF_INC; active-high push-pull INT pins, 4-wire SPI, no BOOT/SW_RESET, b1 must be 0.
-      {reg::kCtrl3C, static_cast<uint8_t>(reg::kCtrl3Bdu | reg::kCtrl3IfInc),
-       static_cast<uint8_t>(reg::kCtrl3Boot | reg::kCtrl3HLactive | reg::kCtrl3PpOd | reg::kCtrl3Sim | 0x02 |
-                            reg::kCtrl3SwReset)},
-      // Gyro not asleep; INT2 signals stay off INT1.
-      {reg::kCtrl4C, 0x00, static_cast<uint8_t>(reg::kCtrl4SleepG | reg::kCtrl4Int2OnInt1)},
-      // XL_FS_MODE = 0, so FS code 01 means the variant's largest range (16 g; 32 g on LSM6DSO32).
-      {reg::kCtrl8Xl, 0x00, reg::kCtrl8XlFsMode},
-      // Accelerometer ODR + full scale; LPF2 off; reserved b0 = 0.
-      {reg::kCtrl1Xl, xl, static_cast<uint8_t>(~xl)},
-      // Gyroscope ODR + full scale (FS_G + FS_125); reserved b0 = 0.
-      {reg::kCtrl2G, g, static_cast<uint8_t>(~g)},
-      // Latched data-ready (the watchdog handles a stalled line).
-      {reg::kCounterBdrReg1, 0x00, reg::kDataReadyPulsed},
-      // Data-ready of both sensors on INT1 and nothing else.
-      {reg::kInt1Ctrl, static_cast<uint8_t>(reg::kInt1DrdyXl | reg::kInt1DrdyG),
-       static_cast<uint8_t>(~(reg::kInt1DrdyXl | reg::kInt1DrdyG))},
-  }};
+  settings_ = lsm6dso_configuration(odr.code, acc.fs_code, gyr.fs_code);
   table_ = settings_;
 }
 

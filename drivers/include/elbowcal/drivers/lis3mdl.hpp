@@ -30,6 +30,34 @@ struct Lis3mdlParams {
 
 bool validate(const Lis3mdlParams& params, hal::ErrorText& error);
 
+/// The configuration table (register, bits to set, bits to clear) in the order it is applied after
+/// SOFT_RST; continuous conversion is switched on last.
+constexpr std::array<RegisterSetting, 5> lis3mdl_configuration(uint8_t mode, bool fast_odr, uint8_t do_code,
+                                                               uint8_t fs_code, bool temperature) {
+  namespace r = lis3mdl;
+  const auto r1 = static_cast<uint8_t>((temperature ? r::kTempEn : 0) | ((mode & 3) << r::kOmShift) |
+                                       (fast_odr ? r::kFastOdr : ((do_code & 7) << r::kDoShift)));
+  const auto r2 = static_cast<uint8_t>((fs_code & 3) << r::kFsShift);
+  const auto r4 = static_cast<uint8_t>((mode & 3) << r::kOmzShift);
+  return {{
+      // Full scale; REBOOT, SOFT_RST and the reserved bits 0.
+      {r::kCtrlReg2, r2, static_cast<uint8_t>(~r2)},
+      // Z-axis operating mode as X/Y; little-endian output (BLE = 0).
+      {r::kCtrlReg4, r4, static_cast<uint8_t>(~r4)},
+      // BDU: no torn samples; FAST_READ off (all 6 bytes are read).
+      {r::kCtrlReg5, r::kBdu, static_cast<uint8_t>(~r::kBdu)},
+      // Temperature, X/Y operating mode, rate; self-test off.
+      {r::kCtrlReg1, r1, static_cast<uint8_t>(~r1)},
+      // Continuous conversion: MD = 00, LP = 0, 4-wire SPI.
+      {r::kCtrlReg3, 0x00, 0xFF},
+  }};
+}
+
+/// The project's configuration: ultra-high performance at 155 Hz (FAST_ODR), +-4 gauss, temperature on.
+inline constexpr auto kLis3mdlDefaultConfiguration = lis3mdl_configuration(3, true, 0, 0, true);
+static_assert(kLis3mdlDefaultConfiguration[3].set_bits == 0xE2);  // CTRL_REG1
+static_assert(kLis3mdlDefaultConfiguration[1].set_bits == 0x0C);  // CTRL_REG4: OMZ = UHP
+
 struct MagReading {
   int64_t t_ns = 0;               ///< data-ready edge or poll time [ns]
   Vec3 field_uT = Vec3::Zero();   ///< magnetic field [uT], chip axes

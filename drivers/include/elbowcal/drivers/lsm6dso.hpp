@@ -72,6 +72,41 @@ struct Lsm6dsoParams {
   DriverRetryParams retry;         ///< bounded retries and watchdogs
 };
 
+/// The configuration table (register, bits to set, bits to clear), in the order it is applied after
+/// the software reset. odr_code: lsm6dso::kOdrTable code (both sensors); fs codes from the variant.
+constexpr std::array<RegisterSetting, 7> lsm6dso_configuration(uint8_t odr_code, uint8_t accel_fs_code,
+                                                               uint8_t gyro_fs_code) {
+  namespace r = lsm6dso;
+  const auto xl = static_cast<uint8_t>((odr_code << r::kOdrShift) | (accel_fs_code << r::kFsXlShift));
+  const auto g = static_cast<uint8_t>((odr_code << r::kOdrShift) | (gyro_fs_code << r::kFsGShift));
+  constexpr auto kDrdy = static_cast<uint8_t>(r::kInt1DrdyXl | r::kInt1DrdyG);
+  return {{
+      // BDU + IF_INC; active-high push-pull INT pins, 4-wire SPI, no BOOT/SW_RESET, b1 must be 0.
+      {r::kCtrl3C, static_cast<uint8_t>(r::kCtrl3Bdu | r::kCtrl3IfInc),
+       static_cast<uint8_t>(r::kCtrl3Boot | r::kCtrl3HLactive | r::kCtrl3PpOd | r::kCtrl3Sim | 0x02 |
+                            r::kCtrl3SwReset)},
+      // Gyro not asleep; INT2 signals stay off INT1.
+      {r::kCtrl4C, 0x00, static_cast<uint8_t>(r::kCtrl4SleepG | r::kCtrl4Int2OnInt1)},
+      // XL_FS_MODE = 0, so FS code 01 means the variant's largest range (16 g; 32 g on LSM6DSO32).
+      {r::kCtrl8Xl, 0x00, r::kCtrl8XlFsMode},
+      // Accelerometer ODR + full scale; LPF2 off; reserved b0 = 0.
+      {r::kCtrl1Xl, xl, static_cast<uint8_t>(~xl)},
+      // Gyroscope ODR + full scale (FS_G + FS_125); reserved b0 = 0.
+      {r::kCtrl2G, g, static_cast<uint8_t>(~g)},
+      // Latched data-ready (the watchdog handles a stalled line).
+      {r::kCounterBdrReg1, 0x00, r::kDataReadyPulsed},
+      // Data-ready of both sensors on INT1 and nothing else.
+      {r::kInt1Ctrl, kDrdy, static_cast<uint8_t>(~kDrdy)},
+  }};
+}
+
+/// The project's configuration: 104 Hz (code 4), +-16 g (FS_XL 01), +-2000 dps (FS_G 110).
+inline constexpr auto kLsm6dsoDefaultConfiguration = lsm6dso_configuration(0x4, 0x1, 0x6);
+static_assert(kLsm6dsoDefaultConfiguration[0].set_bits == 0x44);  // CTRL3_C: BDU | IF_INC
+static_assert(kLsm6dsoDefaultConfiguration[3].set_bits == 0x44);  // CTRL1_XL: 104 Hz, +-16 g
+static_assert(kLsm6dsoDefaultConfiguration[4].set_bits == 0x4C);  // CTRL2_G: 104 Hz, +-2000 dps
+static_assert(kLsm6dsoDefaultConfiguration[6].set_bits == 0x03);  // INT1_CTRL: DRDY_XL | DRDY_G
+
 /// Invalid parameters (unknown ODR or full scale) -> false with a message naming the value.
 bool validate(const Lsm6dsoParams& params, hal::ErrorText& error);
 
