@@ -23,3 +23,13 @@ foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES LABELS "host" TIMEOUT 600)
 endforeach()
+
+# CLI tests run the built tools: build them with any test target.
+foreach(tool elbow-sim elbow-replay elbow-broad elbowd)
+  if(TARGET ${tool})
+    foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
+      get_filename_component(name "${src}" NAME_WE)
+      add_dependencies(${name} ${tool})
+    endforeach()
+  endif()
+endforeach()
