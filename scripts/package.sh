@@ -112,12 +112,16 @@ verify_deb() {
     armhf) machine="ARM"; triplet=arm-linux-gnueabihf ;;
     *) fail "unknown architecture $arch"; return ;;
   esac
-  local soname owner pkg
+  local soname owner pkg dir
   for bin in "$tmp"/x/usr/bin/*; do
     [ "$(readelf -h "$bin" | sed -n 's/^ *Machine: *//p')" = "$machine" ] ||
       fail "$(basename "$bin") is not a $machine binary"
     for soname in $(readelf -d "$bin" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p'); do
-      owner="$(dpkg -S "$triplet/$soname" 2>/dev/null | head -n1 || true)"
+      owner=""
+      for dir in "/lib/$triplet" "/usr/lib/$triplet"; do
+        owner="$(dpkg -S "$dir/$soname" 2>/dev/null | head -n1 || true)"
+        [ -n "$owner" ] && break
+      done
       if [ -z "$owner" ]; then
         fail "$(basename "$bin") needs $soname, which no installed $arch package provides"
         continue
