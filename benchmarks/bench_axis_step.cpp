@@ -41,11 +41,12 @@ template <int kM>
   return est.step();
 }
 
-template <int kM, AxisMethod kMethod>
+template <int kM, AxisMethod kMethod, AxisHeadingMode kHeading = AxisHeadingMode::fixed>
 void BM_AxisPushStep(benchmark::State& state) {
   const auto& samples = motion();
   JointAxisEstimatorParams params;
   params.method = kMethod;
+  params.heading_mode = kHeading;
   auto est = std::make_unique<JointAxisEstimator<kM>>(params);
   // Warm up past the search so the measurement is the steady tracking tick.
   size_t i = 0;
@@ -95,6 +96,10 @@ BENCHMARK_TEMPLATE2(BM_AxisPushStep, 250, kLm);
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 500, kLm);
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 1000, kLm);
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 500, kGd);
+constexpr AxisHeadingMode kHeadingEstimated = AxisHeadingMode::estimated;
+BENCHMARK_TEMPLATE(BM_AxisPushStep, 100, kLm, kHeadingEstimated);
+BENCHMARK_TEMPLATE(BM_AxisPushStep, 500, kLm, kHeadingEstimated);
+BENCHMARK_TEMPLATE(BM_AxisPushStep, 1000, kLm, kHeadingEstimated);
 BENCHMARK_TEMPLATE(BM_AxisEvaluate, 100);
 BENCHMARK_TEMPLATE(BM_AxisEvaluate, 500);
 BENCHMARK_TEMPLATE(BM_AxisEvaluate, 1000);

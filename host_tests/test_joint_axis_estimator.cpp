@@ -128,9 +128,11 @@ TEST(JointAxisEstimatorDerivatives, GradientMatchesCentralDifferences) {
         fd[i] = (plus.cost - minus.cost) / (2.0 * h);
       }
       // Float per-sample arithmetic: relative agreement to ~1e-3 of the gradient's size.
-      const double scale = std::max(ev.gradient.norm(), 1e-3 * ev.cost);
-      EXPECT_LT((fd - ev.gradient).norm(), 1e-3 * scale)
-          << "seed " << seed << " trial " << trial << "\nanalytic " << ev.gradient.transpose() << "\nfd " << fd.transpose();
+      const Eigen::Vector4d analytic = ev.gradient.head<4>();
+      EXPECT_EQ(ev.gradient[4], 0.0) << "fixed heading: no delta derivative";
+      const double scale = std::max(analytic.norm(), 1e-3 * ev.cost);
+      EXPECT_LT((fd - analytic).norm(), 1e-3 * scale)
+          << "seed " << seed << " trial " << trial << "\nanalytic " << analytic.transpose() << "\nfd " << fd.transpose();
     }
   }
 }
@@ -162,9 +164,9 @@ TEST(JointAxisEstimatorDerivatives, GaussNewtonMatrixIsHalfHessianAtExactFit) {
                                : est.evaluate(a, axis_detail::retract(b, ev.pronation_tangent, -u));
       // Gradients at the displaced points are in their own tangent bases; at this step size the
       // bases differ from ev's by O(h), which enters only at O(h * |gradient|) ~ O(h^2).
-      hess.col(i) = (plus.gradient - minus.gradient) / (2.0 * h);
+      hess.col(i) = (plus.gradient - minus.gradient).head<4>() / (2.0 * h);
     }
-    const Eigen::Matrix4d gn2 = 2.0 * ev.gauss_newton;
+    const Eigen::Matrix4d gn2 = 2.0 * ev.gauss_newton.topLeftCorner<4, 4>();
     EXPECT_LT((0.5 * (hess + hess.transpose()) - gn2).norm(), 2e-2 * gn2.norm()) << "seed " << seed << "\nhess\n"
                                                                                   << hess << "\n2 JtJ\n" << gn2;
   }
@@ -495,14 +497,16 @@ TEST(JointAxisEstimatorApi, DeterministicAcrossInstances) {
 // No heap after construction
 
 template <int kM>
-void expect_no_heap() {
+void expect_no_heap(AxisHeadingMode heading = AxisHeadingMode::fixed) {
   axis_synth::Config cfg;
   cfg.seed = 141;
   axis_synth::Arm arm(cfg);
   std::vector<axis_synth::Sample> samples;
   for (int k = 0; k < 1500; ++k) samples.push_back(arm.next());
   samples[700].gyr_upper_rad_s.x() = std::numeric_limits<double>::quiet_NaN();
-  auto est = std::make_unique<JointAxisEstimator<kM>>();
+  JointAxisEstimatorParams params;
+  params.heading_mode = heading;
+  auto est = std::make_unique<JointAxisEstimator<kM>>(params);
   const long before = g_allocations.load();
   Eigen::internal::set_is_malloc_allowed(false);
   for (const auto& s : samples) {
@@ -521,6 +525,7 @@ TEST(JointAxisEstimatorNoHeap, PushAndStepNeverAllocate) {
   expect_no_heap<100>();
   expect_no_heap<500>();
   expect_no_heap<1000>();
+  expect_no_heap<500>(AxisHeadingMode::estimated);
 }
 
 }  // namespace

@@ -31,7 +31,11 @@ struct Config {
   double orientation_error_tau_s = 1.0; ///< its correlation time [s]
   double orientation_white_deg = 0.3;   ///< white orientation noise std, each axis [deg]
   double axes_angle_deg = -1.0;     ///< angle(a, R0 b) [deg]; < 0: random in [70, 110]
-  double heading_offset_rad = 0.0;  ///< constant heading error added to IMU2's orientation [rad]
+  double heading_offset_rad = 0.0;  ///< heading error added to IMU2's orientation (about earth z) [rad]
+  double heading_step_time_s = 1e9; ///< at this time the heading error jumps ... [s]
+  double heading_step_rad = 0.0;    ///< ... to this value [rad]
+  double heading_drift_rad_s = 0.0; ///< plus a linear drift of the heading error [rad/s]
+  bool flexion_axis_vertical = false;  ///< upper arm held so the flexion axis is vertical, no arm motion
 };
 
 struct Sample {
@@ -76,12 +80,18 @@ class Arm {
   const Vec3& flexion_axis() const { return flexion_axis_; }
   const Vec3& pronation_axis() const { return pronation_axis_; }
   const Config& config() const { return cfg_; }
+  /// Heading error of IMU2's orientation at t [rad]; the estimator's delta should become -this.
+  double heading_error_rad(double t) const {
+    return (t >= cfg_.heading_step_time_s ? cfg_.heading_step_rad : cfg_.heading_offset_rad) + cfg_.heading_drift_rad_s * t;
+  }
 
   /// True orientations at time t (sensor-to-earth).
   void truth(double t, Quat& q_upper, Quat& q_fore) const {
     const double tau = std::max(t - cfg_.rest_s, 0.0) * cfg_.speed;
     Quat arm = Quat::Identity();
-    if (cfg_.arm_moves) {
+    if (cfg_.flexion_axis_vertical) {
+      arm = Quat::FromTwoVectors(mount_upper_ * flexion_axis_, Vec3::UnitZ());
+    } else if (cfg_.arm_moves) {
       double ang[3];
       for (int i = 0; i < 3; ++i) ang[i] = arm_amp_[i] * (std::sin(2.0 * kPi * arm_freq_[i] * tau + arm_phase_[i]) - std::sin(arm_phase_[i]));
       arm = rot(Vec3::UnitZ(), ang[0]) * rot(Vec3::UnitY(), ang[1]) * rot(Vec3::UnitX(), ang[2]);
@@ -120,7 +130,7 @@ class Arm {
     const Vec3 eu = err_upper_ + white * Vec3(g(rng_), g(rng_), g(rng_));
     const Vec3 ef = err_fore_ + white * Vec3(g(rng_), g(rng_), g(rng_));
     s.q_upper = qu * small(eu);
-    s.q_fore = rot(Vec3::UnitZ(), cfg_.heading_offset_rad) * qf * small(ef);
+    s.q_fore = rot(Vec3::UnitZ(), heading_error_rad(s.t_s)) * qf * small(ef);
     s.moving = s.t_s >= cfg_.rest_s;
     return s;
   }

@@ -14,7 +14,22 @@ const char* to_string(AxisMethod m) {
   return "?";
 }
 
+const char* to_string(AxisHeadingMode m) {
+  switch (m) {
+    case AxisHeadingMode::fixed: return "fixed";
+    case AxisHeadingMode::estimated: return "estimated";
+  }
+  return "?";
+}
+
 namespace axis_detail {
+
+Eigen::Vector2d rotate_heading(const Eigen::Vector2d& h, double du) {
+  const Eigen::Vector2d moved(h[0] - du * h[1], h[1] + du * h[0]);
+  const double n = moved.norm();
+  if (!(n > 1e-12) || !std::isfinite(n)) return h;
+  return moved / n;
+}
 
 Eigen::Matrix<double, 3, 2> tangent_basis(const Vec3& v) {
   // The coordinate axis least aligned with v is at least 54.7 deg away from it, so v x e_i never

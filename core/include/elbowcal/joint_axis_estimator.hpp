@@ -32,9 +32,31 @@ enum class AxisMethod : uint8_t {
 };
 const char* to_string(AxisMethod m);
 
+/// What R(1<-2)'s heading is (issue 6): R(1<-2) = R1^T Rz(delta) R2, Rz about the common vertical.
+enum class AxisHeadingMode : uint8_t {
+  fixed,      ///< delta = 0: trust the filters' headings (9D); the estimator as in issue 2
+  estimated,  ///< delta estimated with the axes from the joint constraint (6D, disturbed field)
+};
+const char* to_string(AxisHeadingMode m);
+
+using Vec5 = Eigen::Matrix<double, 5, 1>;
+using Mat5 = Eigen::Matrix<double, 5, 5>;
+
 /// Tuning of the estimator. Units in the names; defaults are the values used on 100 Hz data.
 struct JointAxisEstimatorParams {
   AxisMethod method = AxisMethod::levenberg_marquardt;  ///< step rule; default LM
+  AxisHeadingMode heading_mode = AxisHeadingMode::fixed;  ///< default fixed (delta = 0)
+  /// Heading only: the published offset follows the window estimate through a first-order low
+  /// pass with this time constant [s]; default 1.0. (The window estimate itself lags a drift by
+  /// about half the window.)
+  double heading_time_constant_s = 1.0;
+  double sample_rate_hz = 100.0;  ///< tick rate, for the time constant [Hz]; default 100
+  /// Heading only: information rate of delta, 1 / sqrt(n (J^T J)^-1_dd), below which delta is held
+  /// (axes near vertical, heading unobservable) [rad/s per rad]; default 0.15.
+  double min_heading_information_rad_s = 0.15;
+  /// Heading only: starting offsets per axis pair, spread evenly over the circle (2: 0 and pi,
+  /// resolving the ambiguity at start-up) [1..2]; default 2.
+  int num_heading_starts = 2;
   /// Samples in the window before the first step [samples]; default 100 (1 s at 100 Hz).
   int min_samples = 100;
   /// |w_r| below this counts as a still sample [rad/s]; default 0.1 (5.7 deg/s).
@@ -96,11 +118,11 @@ struct AxisStepReport {
 };
 
 /// Result of evaluating the cost and its derivatives at (a, b); tangent coordinates are in the bases
-/// returned in flexion_tangent / pronation_tangent (columns), parameters ordered (a1, a2, b1, b2).
+/// returned in flexion_tangent / pronation_tangent (columns), parameters ordered (a1, a2, b1, b2, delta).
 struct AxisCostEvaluation {
-  double cost = 0.0;                                ///< J = sum e^2 [rad^2/s^2]
-  Eigen::Vector4d gradient = Eigen::Vector4d::Zero();   ///< dJ / d(tangent) [rad^2/s^2 / rad]
-  Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();  ///< sum J_k^T J_k [rad^2/s^2 / rad^2]
+  double cost = 0.0;                     ///< J = sum e^2 [rad^2/s^2]
+  Vec5 gradient = Vec5::Zero();          ///< dJ / d(a1, a2, b1, b2, delta) [rad^2/s^2 / rad]
+  Mat5 gauss_newton = Mat5::Zero();      ///< sum J_k^T J_k [rad^2/s^2 / rad^2] (delta row 0 if fixed)
   Eigen::Matrix<double, 3, 2> flexion_tangent = Eigen::Matrix<double, 3, 2>::Zero();
   Eigen::Matrix<double, 3, 2> pronation_tangent = Eigen::Matrix<double, 3, 2>::Zero();
   int samples = 0;             ///< samples in the window
@@ -116,6 +138,8 @@ Eigen::Matrix<double, 3, 2> tangent_basis(const Vec3& v);
 Vec3 retract(const Vec3& v, const Eigen::Matrix<double, 3, 2>& tangent, const Eigen::Vector2d& u);
 /// Starting pair number i (0..8): combinations of e_x, e_y, e_z, most distinct first.
 void start_pair(int i, Vec3& flexion, Vec3& pronation);
+/// Move on the unit circle: normalise(h + du * (-h_y, h_x)) (the heading as (cos, sin), no trig).
+Eigen::Vector2d rotate_heading(const Eigen::Vector2d& h, double du);
 /// Angle between unit vectors regardless of sign [rad] (the cost cannot tell a from -a).
 double axis_angle_rad(const Vec3& u, const Vec3& v);
 /// |u x v| for unit vectors: the sine of the angle, ~ the angle [rad] for small moves (no trig, so
@@ -130,8 +154,8 @@ double minor_rate_rad_s(const Eigen::Matrix3d& second_moment_per_sample);
 struct PassSums {
   double cost = 0.0;          ///< sum e^2 at the evaluation point
   double cost_other = 0.0;    ///< sum e^2 at the second point (cost only)
-  Eigen::Vector4d half_gradient = Eigen::Vector4d::Zero();  ///< sum J_k^T e_k
-  Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();   ///< sum J_k^T J_k
+  Vec5 half_gradient = Vec5::Zero();  ///< sum J_k^T e_k
+  Mat5 gauss_newton = Mat5::Zero();   ///< sum J_k^T J_k
   int degenerate = 0;         ///< samples clamped at the evaluation point
 };
 
@@ -159,7 +183,7 @@ class JointAxisEstimator {
   using Params = JointAxisEstimatorParams;
   using StepReport = AxisStepReport;
   static constexpr int kWindowSamples = kWindow;
-  static constexpr int kMaxStarts = 9;
+  static constexpr int kMaxStarts = 18;  // 9 axis pairs x 2 heading starts
 
   explicit JointAxisEstimator(const Params& params = {}) : params_(sanitised(params)) { reset(); }
 
@@ -174,12 +198,15 @@ class JointAxisEstimator {
   }
 
   /// Keep the window but restart the optimisation from one given pair (no multi-start search).
-  void start_from(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess) {
+  void start_from(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess, double heading_rad = 0.0) {
     const Vec3 a = safe_unit(flexion_axis_guess, Vec3::UnitX());
     const Vec3 b = safe_unit(pronation_axis_guess, Vec3::UnitY());
     state_.num_hypotheses = 1;
     state_.searching = false;
-    init_hypothesis(state_.hypotheses[0], a, b);
+    const double d = std::isfinite(heading_rad) ? heading_rad : 0.0;
+    init_hypothesis(state_.hypotheses[0], a, b, Eigen::Vector2d(std::cos(d), std::sin(d)));
+    state_.heading = state_.hypotheses[0].heading;
+    state_.heading_output = state_.heading;
     state_.best = 0;
     state_.has_estimate = true;
     state_.flexion_axis = a;
@@ -202,7 +229,9 @@ class JointAxisEstimator {
     state_.last_push_rejected = false;
     const Mat3 r1 = q_upper.normalized().toRotationMatrix();
     const Mat3 r2 = q_fore.normalized().toRotationMatrix();
-    const Mat3 r = r1.transpose() * r2;  // R(1<-2)
+    const bool heading = estimating_heading();
+    // R(1<-2) with the current heading estimate (fixed mode: delta = 0).
+    const Mat3 r = heading ? Mat3(r1.transpose() * rz(state_.heading) * r2) : Mat3(r1.transpose() * r2);
     const Vec3 w_rel_upper = -gyr_upper_rad_s + r * gyr_fore_rad_s;
     const Vec3 w_rel_fore = r.transpose() * w_rel_upper;
     // M = -[w_r]x R = [w1]x R - R [w2]x, so that N = a^T M b = w_r . (a x R b).
@@ -214,10 +243,24 @@ class JointAxisEstimator {
       remove_excitation(slot);
       track_costs(slot, -1.0);
     }
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) {
-        columns_[3 * i + j][slot] = static_cast<float>(m(i, j));
-        columns_[9 + 3 * i + j][slot] = static_cast<float>(r(i, j));
+    if (heading) {
+      // Earth-frame layout: R1, R2, R1 w1, R2 w2 (the heading enters per step).
+      const Vec3 w1 = r1 * gyr_upper_rad_s;
+      const Vec3 w2 = r2 * gyr_fore_rad_s;
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+          columns_[3 * i + j][slot] = static_cast<float>(r1(i, j));
+          columns_[9 + 3 * i + j][slot] = static_cast<float>(r2(i, j));
+        }
+        columns_[18 + i][slot] = static_cast<float>(w1[i]);
+        columns_[21 + i][slot] = static_cast<float>(w2[i]);
+      }
+    } else {
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+          columns_[3 * i + j][slot] = static_cast<float>(m(i, j));
+          columns_[9 + 3 * i + j][slot] = static_cast<float>(r(i, j));
+        }
       }
     }
     add_excitation(slot, w_rel_upper, w_rel_fore);
@@ -256,13 +299,14 @@ class JointAxisEstimator {
     const bool candidate = h.has_candidate && !gd;
     const Vec3 eval_a = candidate ? h.candidate_flexion : h.flexion;
     const Vec3 eval_b = candidate ? h.candidate_pronation : h.pronation;
+    const Eigen::Vector2d eval_d = candidate ? h.candidate_heading : h.heading;
     const auto ta = axis_detail::tangent_basis(eval_a);
     const auto tb = axis_detail::tangent_basis(eval_b);
     // The accepted pair's cost on this window is kept up to date by push() (cost_tracked), so a
     // candidate needs one pass only.
     const bool need_other = candidate && !h.cost_tracked;
-    const axis_detail::PassSums sums = pass(eval_a, ta, eval_b, tb, need_other, h.flexion, h.pronation);
-    const double accepted_cost = need_other ? sums.cost_other : h.cost;
+    const axis_detail::PassSums sums = any_pass(eval_a, ta, eval_b, tb, eval_d);
+    const double accepted_cost = need_other ? window_cost(h.flexion, h.pronation, h.heading) : h.cost;
     const double n = static_cast<double>(state_.count);
     ++h.steps;
     ++state_.steps_total;
@@ -279,7 +323,7 @@ class JointAxisEstimator {
       return hold(report, HoldReason::degenerate_axes);
     }
     state_.degenerate_ticks = 0;
-    information_rates(sums.gauss_newton, n, state_.information_flexion_rad_s, state_.information_pronation_rad_s);
+    information_rates(sums.gauss_newton, n);
     const bool informed = !state_.converged || information_sufficient();
 
     HoldReason reason = HoldReason::none;
@@ -289,6 +333,7 @@ class JointAxisEstimator {
         moved_rad = std::max(axis_detail::axis_sine(h.flexion, eval_a), axis_detail::axis_sine(h.pronation, eval_b));
         h.flexion = eval_a;
         h.pronation = eval_b;
+        h.heading = eval_d;
         store_system(h, sums, ta, tb);
         h.lambda = std::max(h.lambda * params_.lm_lambda_down, params_.lm_lambda_min);
         report.updated = true;
@@ -368,15 +413,34 @@ class JointAxisEstimator {
   HoldReason last_hold() const { return state_.last_hold; }
   const Params& params() const { return params_; }
 
-  /// Cost, gradient and Gauss-Newton matrix of the current window at (a, b), through the same pass
-  /// as step(). For tests and tools; no heap, but not meant for the tick path.
-  AxisCostEvaluation evaluate(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess) const {
+  /// Heading offset delta with R(1<-2) = R1^T Rz(delta) R2, low-pass filtered (see
+  /// heading_time_constant_s) [rad], in (-pi, pi]. 0 in fixed mode.
+  double heading_offset_rad() const { return std::atan2(state_.heading_output[1], state_.heading_output[0]); }
+  /// The window estimate of delta behind heading_offset_rad() [rad].
+  double heading_window_rad() const { return std::atan2(state_.heading[1], state_.heading[0]); }
+  /// delta was observable at the last step (information above min_heading_information_rad_s).
+  bool heading_observable() const { return state_.heading_observable; }
+  /// Information rate of delta at the last evaluated estimate [rad/s per rad].
+  double heading_information_rad_s() const { return state_.information_heading_rad_s; }
+  /// Formal 1-sigma uncertainty of delta [deg] (180 before the first estimate).
+  double heading_std_deg() const { return state_.heading_std_deg; }
+  /// Rating 0..1: 0 while delta is held (unobservable, at rest, not yet estimated, fixed mode);
+  /// else min(1, information / (2 min_heading_information_rad_s)) scaled down as the formal std
+  /// approaches 2 deg.
+  double heading_rating() const { return state_.heading_rating; }
+
+  /// Cost, gradient and Gauss-Newton matrix of the current window at (a, b, delta), through the
+  /// same pass as step() (delta only used in estimated mode). For tests and tools; no heap, but
+  /// not meant for the tick path.
+  AxisCostEvaluation evaluate(const Vec3& flexion_axis_guess, const Vec3& pronation_axis_guess,
+                              double heading_rad = 0.0) const {
     AxisCostEvaluation out;
     const Vec3 a = safe_unit(flexion_axis_guess, Vec3::UnitX());
     const Vec3 b = safe_unit(pronation_axis_guess, Vec3::UnitY());
     out.flexion_tangent = axis_detail::tangent_basis(a);
     out.pronation_tangent = axis_detail::tangent_basis(b);
-    const auto sums = pass(a, out.flexion_tangent, b, out.pronation_tangent, false, a, b);
+    const auto sums = any_pass(a, out.flexion_tangent, b, out.pronation_tangent,
+                               Eigen::Vector2d(std::cos(heading_rad), std::sin(heading_rad)));
     out.cost = sums.cost;
     out.gradient = 2.0 * sums.half_gradient;
     out.gauss_newton = sums.gauss_newton;
@@ -397,6 +461,8 @@ class JointAxisEstimator {
     Vec3 pronation = Vec3::UnitY();
     Vec3 candidate_flexion = Vec3::UnitX();
     Vec3 candidate_pronation = Vec3::UnitY();
+    Eigen::Vector2d heading = Eigen::Vector2d::UnitX();            // (cos delta, sin delta)
+    Eigen::Vector2d candidate_heading = Eigen::Vector2d::UnitX();
     bool has_candidate = false;
     bool has_system = false;
     bool degenerate = false;   // most samples degenerate at the accepted pair
@@ -404,8 +470,8 @@ class JointAxisEstimator {
     bool relinearise = false;  // the last candidate was rejected
     double cost = 0.0;  // J at the accepted pair on the latest window it was evaluated on
     double lambda = 1e-2;
-    Eigen::Matrix4d gauss_newton = Eigen::Matrix4d::Zero();
-    Eigen::Vector4d half_gradient = Eigen::Vector4d::Zero();
+    Mat5 gauss_newton = Mat5::Zero();
+    Vec5 half_gradient = Vec5::Zero();
     Tangent flexion_tangent = Tangent::Zero();
     Tangent pronation_tangent = Tangent::Zero();
     int steps = 0;
@@ -428,6 +494,13 @@ class JointAxisEstimator {
     double mean_square_rate = 0.0;  // window mean of |w_r|^2 [rad^2/s^2]
     double information_flexion_rad_s = 0.0;
     double information_pronation_rad_s = 0.0;
+    double information_heading_rad_s = 0.0;
+    bool heading_observable = false;
+    Eigen::Vector2d heading = Eigen::Vector2d::UnitX();         // shown hypothesis (window estimate)
+    Eigen::Vector2d heading_output = Eigen::Vector2d::UnitX();  // low-pass filtered
+    bool heading_output_valid = false;
+    double heading_std_deg = 180.0;
+    double heading_rating = 0.0;
     double information_reference_flexion = 0.0;
     double information_reference_pronation = 0.0;
     std::array<Hypothesis, kMaxStarts> hypotheses{};
@@ -456,6 +529,12 @@ class JointAxisEstimator {
     if (p.min_samples > kWindow) p.min_samples = kWindow;
     if (p.search_steps < 1) p.search_steps = 1;
     if (!(p.degenerate_sin_min > 1e-6)) p.degenerate_sin_min = 1e-6;
+    if (p.num_heading_starts < 1) p.num_heading_starts = 1;
+    if (p.num_heading_starts > 2) p.num_heading_starts = 2;
+    if (p.heading_mode == AxisHeadingMode::fixed) p.num_heading_starts = 1;
+    if (p.num_starts * p.num_heading_starts > kMaxStarts) p.num_starts = kMaxStarts / p.num_heading_starts;
+    if (!(p.sample_rate_hz > 0.0)) p.sample_rate_hz = 100.0;
+    if (!(p.heading_time_constant_s >= 0.0)) p.heading_time_constant_s = 0.0;
     return p;
   }
 
@@ -469,13 +548,34 @@ class JointAxisEstimator {
     r.updated = false;
     r.hold = why;
     state_.last_hold = why;
+    if (why == HoldReason::at_rest || why == HoldReason::low_excitation || why == HoldReason::window_filling ||
+        why == HoldReason::degenerate_axes) {
+      state_.heading_observable = false;  // delta held at its last value
+      state_.heading_rating = 0.0;
+    }
     return r;
   }
 
-  void init_hypothesis(Hypothesis& h, const Vec3& a, const Vec3& b) const {
+  bool estimating_heading() const { return params_.heading_mode == AxisHeadingMode::estimated; }
+
+  static Mat3 rz(const Eigen::Vector2d& cs) {
+    Mat3 m = Mat3::Identity();
+    const double c = cs[0];
+    const double sn = cs[1];
+    m(0, 0) = c;
+    m(0, 1) = -sn;
+    m(1, 0) = sn;
+    m(1, 1) = c;
+    return m;
+  }
+
+  void init_hypothesis(Hypothesis& h, const Vec3& a, const Vec3& b,
+                       const Eigen::Vector2d& heading = Eigen::Vector2d::UnitX()) const {
     h = Hypothesis{};
     h.flexion = a;
     h.pronation = b;
+    h.heading = heading;
+    h.candidate_heading = heading;
     h.lambda = params_.lm_lambda_initial;
   }
 
@@ -487,18 +587,21 @@ class JointAxisEstimator {
 
   // Multi-start: the standard pairs; on a restart the current estimate is kept as start 0.
   void start_search(bool keep_current) {
-    const int n = params_.num_starts;
+    const int n = params_.num_starts * params_.num_heading_starts;
     int first = 0;
     if (keep_current && state_.has_estimate) {
-      init_hypothesis(state_.hypotheses[0], state_.flexion_axis, state_.pronation_axis);
+      init_hypothesis(state_.hypotheses[0], state_.flexion_axis, state_.pronation_axis, state_.heading);
       first = 1;
       ++state_.restarts;
     }
     for (int i = first; i < n; ++i) {
       Vec3 a;
       Vec3 b;
-      axis_detail::start_pair(i - first, a, b);
-      init_hypothesis(state_.hypotheses[i], a, b);
+      const int k = i - first;
+      axis_detail::start_pair(k / params_.num_heading_starts, a, b);
+      // Heading starts 0 and pi: (cos, sin) = (1, 0) and (-1, 0).
+      const double c = (k % params_.num_heading_starts) == 0 ? 1.0 : -1.0;
+      init_hypothesis(state_.hypotheses[i], a, b, Eigen::Vector2d(c, 0.0));
     }
     state_.num_hypotheses = n;
     state_.round_robin = 0;
@@ -726,27 +829,163 @@ class JointAxisEstimator {
     return out;
   }
 
-  // e^2 of one stored sample at (a, b), from the same float values the pass reads.
-  double sample_cost(int slot, const Vec3& a, const Vec3& b) const {
+  // Heading mode: one pass with 5 parameters (a1, a2, b1, b2, delta) in earth coordinates.
+  // A_i = R1 [a t1 t2], B_i = Rz(delta) R2 [b c1 c2], W = -R1 w1 + Rz R2 w2 (IMU1's earth frame);
+  // N = W . (A0 x B0), s = A0 . B0, and d/d delta of Rz X is z x Rz X. Same float lanes, weights
+  // and sums as pass().
+  axis_detail::PassSums pass_heading(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
+                                     const Eigen::Vector2d& heading) const {
+    using axis_detail::F4;
+    using axis_detail::I4;
+    const auto f = [](double x) { return static_cast<float>(x); };
+    const float a0 = f(a[0]), a1 = f(a[1]), a2 = f(a[2]);
+    const float p0 = f(ta(0, 0)), p1 = f(ta(1, 0)), p2 = f(ta(2, 0));
+    const float q0 = f(ta(0, 1)), q1 = f(ta(1, 1)), q2 = f(ta(2, 1));
+    const float b0 = f(b[0]), b1 = f(b[1]), b2 = f(b[2]);
+    const float c0 = f(tb(0, 0)), c1 = f(tb(1, 0)), c2 = f(tb(2, 0));
+    const float e0 = f(tb(0, 1)), e1 = f(tb(1, 1)), e2 = f(tb(2, 1));
+    const float cd = f(heading[0]), sd = f(heading[1]);
+    const F4 eps = axis_detail::splat(f(params_.degenerate_sin_min * params_.degenerate_sin_min));
+    const F4 one = axis_detail::splat(1.0f);
+    const F4 zero = axis_detail::splat(0.0f);
+    // Sums: 0 cost, 1..5 half gradient, 6..20 J^T J upper triangle.
+    constexpr int kSums = 21;
+    std::array<double, kSums> acc{};
+    int64_t degenerate_total = 0;
+    for (int k0 = 0; k0 < kPadded; k0 += kBlock * kLanes) {
+      std::array<F4, kSums> blk;
+      for (auto& x : blk) x = zero;
+      I4 degenerate_count = {0, 0, 0, 0};
+      const int k_end = std::min(k0 + kBlock * kLanes, kPadded);
+      for (int k = k0; k < k_end; k += kLanes) {
+        const auto load = [&](int c) { return axis_detail::load4(&columns_[c][k]); };
+        F4 A0[3], A1[3], A2[3], B0[3], B1[3], B2[3];
+        for (int i = 0; i < 3; ++i) {
+          const F4 x = load(3 * i), y = load(3 * i + 1), z = load(3 * i + 2);
+          A0[i] = x * a0 + y * a1 + z * a2;
+          A1[i] = x * p0 + y * p1 + z * p2;
+          A2[i] = x * q0 + y * q1 + z * q2;
+          const F4 u = load(9 + 3 * i), v = load(10 + 3 * i), w = load(11 + 3 * i);
+          B0[i] = u * b0 + v * b1 + w * b2;
+          B1[i] = u * c0 + v * c1 + w * c2;
+          B2[i] = u * e0 + v * e1 + w * e2;
+        }
+        const auto turn = [&](F4* v) {  // v <- Rz(delta) v
+          const F4 x = v[0] * cd - v[1] * sd;
+          v[1] = v[0] * sd + v[1] * cd;
+          v[0] = x;
+        };
+        turn(B0);
+        turn(B1);
+        turn(B2);
+        F4 W2[3] = {load(21), load(22), load(23)};
+        turn(W2);
+        const F4 om0 = W2[0] - load(18), om1 = W2[1] - load(19), om2 = W2[2] - load(20);
+        // cr = A0 x B0, pv = W x A0, qv = B0 x W
+        const F4 cr0 = A0[1] * B0[2] - A0[2] * B0[1];
+        const F4 cr1 = A0[2] * B0[0] - A0[0] * B0[2];
+        const F4 cr2 = A0[0] * B0[1] - A0[1] * B0[0];
+        const F4 pv0 = om1 * A0[2] - om2 * A0[1];
+        const F4 pv1 = om2 * A0[0] - om0 * A0[2];
+        const F4 pv2 = om0 * A0[1] - om1 * A0[0];
+        const F4 qv0 = B0[1] * om2 - B0[2] * om1;
+        const F4 qv1 = B0[2] * om0 - B0[0] * om2;
+        const F4 qv2 = B0[0] * om1 - B0[1] * om0;
+        const F4 num = om0 * cr0 + om1 * cr1 + om2 * cr2;
+        const F4 s = A0[0] * B0[0] + A0[1] * B0[1] + A0[2] * B0[2];
+        const F4 dn0 = A1[0] * qv0 + A1[1] * qv1 + A1[2] * qv2;
+        const F4 dn1 = A2[0] * qv0 + A2[1] * qv1 + A2[2] * qv2;
+        const F4 dn2 = B1[0] * pv0 + B1[1] * pv1 + B1[2] * pv2;
+        const F4 dn3 = B2[0] * pv0 + B2[1] * pv1 + B2[2] * pv2;
+        // d/d delta: dW2 = (-W2y, W2x, 0), dB0 = (-B0y, B0x, 0)
+        const F4 dn4 = W2[0] * cr1 - W2[1] * cr0 + B0[0] * pv1 - B0[1] * pv0;
+        const F4 ds0 = A1[0] * B0[0] + A1[1] * B0[1] + A1[2] * B0[2];
+        const F4 ds1 = A2[0] * B0[0] + A2[1] * B0[1] + A2[2] * B0[2];
+        const F4 ds2 = A0[0] * B1[0] + A0[1] * B1[1] + A0[2] * B1[2];
+        const F4 ds3 = A0[0] * B2[0] + A0[1] * B2[1] + A0[2] * B2[2];
+        const F4 ds4 = A0[1] * B0[0] - A0[0] * B0[1];
+        const F4 d2 = one - s * s;
+        const I4 degenerate = d2 < eps;
+        const F4 wgt = one / (degenerate ? eps : d2);
+        const F4 nw = num * wgt;
+        const F4 coupling = degenerate ? zero : nw * s;
+        const F4 g[5] = {dn0 + coupling * ds0, dn1 + coupling * ds1, dn2 + coupling * ds2, dn3 + coupling * ds3,
+                         dn4 + coupling * ds4};
+        degenerate_count -= degenerate;
+        blk[0] += nw * num;
+        int idx = 6;
+        for (int i = 0; i < 5; ++i) {
+          blk[1 + i] += nw * g[i];
+          const F4 wg = wgt * g[i];
+          for (int j = i; j < 5; ++j) blk[idx++] += wg * g[j];
+        }
+      }
+      for (int i = 0; i < kSums; ++i) {
+        for (int l = 0; l < kLanes; ++l) acc[i] += static_cast<double>(blk[i][l]);
+      }
+      for (int l = 0; l < kLanes; ++l) degenerate_total += degenerate_count[l];
+    }
+    axis_detail::PassSums out;
+    out.cost = acc[0];
+    out.cost_other = out.cost;
+    out.degenerate = static_cast<int>(degenerate_total);
+    for (int i = 0; i < 5; ++i) out.half_gradient[i] = acc[1 + i];
+    int idx = 6;
+    for (int i = 0; i < 5; ++i) {
+      for (int j = i; j < 5; ++j) {
+        out.gauss_newton(i, j) = acc[idx];
+        out.gauss_newton(j, i) = acc[idx];
+        ++idx;
+      }
+    }
+    return out;
+  }
+
+  axis_detail::PassSums any_pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
+                                 const Eigen::Vector2d& heading) const {
+    if (estimating_heading()) return pass_heading(a, ta, b, tb, heading);
+    return pass(a, ta, b, tb, false, a, b);
+  }
+
+  // e^2 of one stored sample at (a, b, delta), from the same float values the pass reads.
+  double sample_cost(int slot, const Vec3& a, const Vec3& b, const Eigen::Vector2d& heading) const {
+    const auto col = [&](int c) { return static_cast<double>(columns_[c][slot]); };
     Mat3 m;
     Mat3 r;
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < 3; ++j) {
-        m(i, j) = static_cast<double>(columns_[3 * i + j][slot]);
-        r(i, j) = static_cast<double>(columns_[9 + 3 * i + j][slot]);
+        m(i, j) = col(3 * i + j);
+        r(i, j) = col(9 + 3 * i + j);
       }
     }
-    const double num = a.dot(m * b);
-    const double sv = a.dot(r * b);
+    double num = 0.0;
+    double sv = 0.0;
+    if (estimating_heading()) {
+      const Mat3 z = rz(heading);
+      const Vec3 a_e = m * a;  // m holds R1, r holds R2 here
+      const Vec3 b_e = z * (r * b);
+      const Vec3 w = z * Vec3(col(21), col(22), col(23)) - Vec3(col(18), col(19), col(20));
+      num = w.dot(a_e.cross(b_e));
+      sv = a_e.dot(b_e);
+    } else {
+      num = a.dot(m * b);
+      sv = a.dot(r * b);
+    }
     const double eps = params_.degenerate_sin_min * params_.degenerate_sin_min;
     return num * num / std::max(1.0 - sv * sv, eps);
+  }
+
+  double window_cost(const Vec3& a, const Vec3& b, const Eigen::Vector2d& heading) const {
+    double total = 0.0;
+    for (int k = 0; k < state_.count; ++k) total += sample_cost(k, a, b, heading);
+    return total;
   }
 
   void track_costs(int slot, double sign) {
     for (int i = 0; i < state_.num_hypotheses; ++i) {
       Hypothesis& h = state_.hypotheses[i];
       if (!h.cost_tracked) continue;
-      h.cost = std::max(h.cost + sign * sample_cost(slot, h.flexion, h.pronation), 0.0);
+      h.cost = std::max(h.cost + sign * sample_cost(slot, h.flexion, h.pronation, h.heading), 0.0);
     }
   }
 
@@ -773,17 +1012,35 @@ class JointAxisEstimator {
     rb = std::max(rb * relax, state_.information_pronation_rad_s);
   }
 
-  static void information_rates(const Eigen::Matrix4d& gn, double n, double& flexion, double& pronation) {
-    flexion = 0.0;
-    pronation = 0.0;
-    const Eigen::LLT<Eigen::Matrix4d> llt(gn);
-    if (llt.info() != Eigen::Success) return;
-    const Eigen::Matrix4d inv = llt.solve(Eigen::Matrix4d::Identity());
-    const double ta = inv(0, 0) + inv(1, 1);
-    const double tb = inv(2, 2) + inv(3, 3);
-    // Per-sample information (J^T J / n); its inverse block trace is the variance per unit sigma^2.
-    if (ta > 0.0 && std::isfinite(ta)) flexion = std::sqrt(1.0 / (n * ta));
-    if (tb > 0.0 && std::isfinite(tb)) pronation = std::sqrt(1.0 / (n * tb));
+  // (J^T J)^-1 with the heading row made trivial when it is not estimated.
+  bool covariance_unit(const Mat5& gn, Mat5& inv) const {
+    Mat5 m = gn;
+    if (!estimating_heading()) {
+      m.row(4).setZero();
+      m.col(4).setZero();
+      m(4, 4) = 1.0;
+    }
+    const Eigen::LLT<Mat5> llt(m);
+    if (llt.info() != Eigen::Success) return false;
+    inv = llt.solve(Mat5::Identity());
+    return inv.allFinite();
+  }
+
+  // Per-sample information (J^T J / n): the inverse block trace is the variance per unit sigma^2.
+  void information_rates(const Mat5& gn, double n) {
+    state_.information_flexion_rad_s = 0.0;
+    state_.information_pronation_rad_s = 0.0;
+    state_.information_heading_rad_s = 0.0;
+    Mat5 inv;
+    if (covariance_unit(gn, inv)) {
+      const double ta = inv(0, 0) + inv(1, 1);
+      const double tb = inv(2, 2) + inv(3, 3);
+      if (ta > 0.0) state_.information_flexion_rad_s = std::sqrt(1.0 / (n * ta));
+      if (tb > 0.0) state_.information_pronation_rad_s = std::sqrt(1.0 / (n * tb));
+      if (estimating_heading() && inv(4, 4) > 0.0) state_.information_heading_rad_s = std::sqrt(1.0 / (n * inv(4, 4)));
+    }
+    state_.heading_observable =
+        estimating_heading() && state_.information_heading_rad_s >= params_.min_heading_information_rad_s;
   }
 
   void store_system(Hypothesis& h, const axis_detail::PassSums& sums, const Tangent& ta, const Tangent& tb) {
@@ -799,28 +1056,40 @@ class JointAxisEstimator {
   }
 
   // LM: (H + lambda diag'(H)) delta = -J^T e, diag' floored so an unexcited direction is still damped.
+  // The heading is held (its step forced to 0) unless estimated and observable.
+  bool heading_free() const { return estimating_heading() && state_.heading_observable; }
+
   void propose(Hypothesis& h) {
-    const Eigen::Matrix4d& hm = h.gauss_newton;
+    const Mat5& hm = h.gauss_newton;
     const double max_diag = hm.diagonal().maxCoeff();
     if (!(max_diag > 0.0) || !std::isfinite(max_diag)) return;
-    Eigen::Matrix4d damped = hm;
-    for (int i = 0; i < 4; ++i) {
+    Mat5 damped = hm;
+    Vec5 rhs = -h.half_gradient;
+    for (int i = 0; i < 5; ++i) {
       const double d = std::max(hm(i, i), 1e-6 * max_diag);
       damped(i, i) += h.lambda * d;
     }
-    const Eigen::LLT<Eigen::Matrix4d> llt(damped);
+    if (!heading_free()) {
+      damped.row(4).setZero();
+      damped.col(4).setZero();
+      damped(4, 4) = 1.0;
+      rhs[4] = 0.0;
+    }
+    const Eigen::LLT<Mat5> llt(damped);
     if (llt.info() != Eigen::Success) {
       h.lambda = std::min(h.lambda * params_.lm_lambda_up, params_.lm_lambda_max);
       return;
     }
-    const Eigen::Vector4d delta = llt.solve(-h.half_gradient);
+    const Vec5 delta = llt.solve(rhs);
     if (!delta.allFinite()) return;
     set_candidate(h, delta);
   }
 
-  void set_candidate(Hypothesis& h, Eigen::Vector4d delta) {
-    Eigen::Vector2d da = delta.head<2>();
-    Eigen::Vector2d db = delta.tail<2>();
+  void set_candidate(Hypothesis& h, const Vec5& delta) {
+    Eigen::Vector2d da = delta.segment<2>(0);
+    Eigen::Vector2d db = delta.segment<2>(2);
+    const double dd = std::clamp(delta[4], -params_.max_step_rad, params_.max_step_rad);
+    h.candidate_heading = heading_free() ? axis_detail::rotate_heading(h.heading, dd) : h.heading;
     const double la = da.norm();
     const double lb = db.norm();
     if (la > params_.max_step_rad) da *= params_.max_step_rad / la;
@@ -832,13 +1101,14 @@ class JointAxisEstimator {
 
   // Seed method: fixed step along the negative gradient of the mean cost J / n, always taken.
   double gradient_step(Hypothesis& h, double n) {
-    const Eigen::Vector4d delta = -params_.gd_step_size_s2 * (2.0 / n) * h.half_gradient;
+    const Vec5 delta = -params_.gd_step_size_s2 * (2.0 / n) * h.half_gradient;
     if (!delta.allFinite()) return 0.0;
     set_candidate(h, delta);
     const double moved = std::max(axis_detail::axis_sine(h.flexion, h.candidate_flexion),
                                   axis_detail::axis_sine(h.pronation, h.candidate_pronation));
     h.flexion = h.candidate_flexion;
     h.pronation = h.candidate_pronation;
+    h.heading = h.candidate_heading;
     h.has_candidate = false;
     h.cost_tracked = false;
     return moved;
@@ -873,23 +1143,27 @@ class JointAxisEstimator {
     state_.has_estimate = true;
     state_.flexion_axis = h.flexion;
     state_.pronation_axis = h.pronation;
+    state_.heading = h.heading;
     const double rms_rate = std::sqrt(std::max(state_.mean_square_rate, 0.0));
     state_.rms_residual_rad_s = std::sqrt(std::max(h.cost, 0.0) / n);
     state_.residual_ratio = rms_rate > 0.0 ? state_.rms_residual_rad_s / rms_rate : 1.0;
     if (h.has_system && (stepped == state_.best)) {
       // Formal covariance sigma^2 (J^T J)^-1 with sigma^2 = J / (n - 4).
-      const Eigen::LLT<Eigen::Matrix4d> llt(h.gauss_newton);
-      if (llt.info() == Eigen::Success) {
-        const Eigen::Matrix4d inv = llt.solve(Eigen::Matrix4d::Identity());
-        const double sigma2 = std::max(h.cost, 0.0) / std::max(n - 4.0, 1.0);
+      Mat5 inv;
+      if (covariance_unit(h.gauss_newton, inv)) {
+        const double dof = estimating_heading() ? 5.0 : 4.0;
+        const double sigma2 = std::max(h.cost, 0.0) / std::max(n - dof, 1.0);
         const double va = sigma2 * (inv(0, 0) + inv(1, 1));
         const double vb = sigma2 * (inv(2, 2) + inv(3, 3));
-        if (std::isfinite(va) && std::isfinite(vb)) {
+        const double vd = sigma2 * inv(4, 4);
+        if (std::isfinite(va) && std::isfinite(vb) && std::isfinite(vd)) {
           state_.flexion_std_deg = std::sqrt(std::max(va, 0.0)) * kDegPerRad;
           state_.pronation_std_deg = std::sqrt(std::max(vb, 0.0)) * kDegPerRad;
+          if (estimating_heading()) state_.heading_std_deg = std::sqrt(std::max(vd, 0.0)) * kDegPerRad;
         }
       }
     }
+    update_heading_output();
     if (state_.searching || stepped != state_.best) return;
     ++state_.steps_since_search;
     const bool good = state_.flexion_std_deg < params_.converged_std_deg &&
@@ -910,10 +1184,35 @@ class JointAxisEstimator {
     if (!state_.converged && state_.steps_since_search >= params_.restart_after_steps) start_search(true);
   }
 
+  // Low-pass of the window heading (first order, alpha = dt / (tau + dt), on the unit circle), only
+  // while observable; snaps on a jump of more than 90 deg (start-up ambiguity resolved, restart).
+  void update_heading_output() {
+    if (!estimating_heading()) return;
+    if (!state_.heading_observable) {
+      state_.heading_rating = 0.0;
+      return;
+    }
+    const double dt = 1.0 / params_.sample_rate_hz;
+    const double alpha = dt / (params_.heading_time_constant_s + dt);
+    Eigen::Vector2d& out = state_.heading_output;
+    if (!state_.heading_output_valid || out.dot(state_.heading) < 0.0) {
+      out = state_.heading;
+      state_.heading_output_valid = true;
+    } else {
+      const Eigen::Vector2d mixed = out + alpha * (state_.heading - out);
+      const double norm = mixed.norm();
+      if (norm > 1e-9) out = mixed / norm;
+    }
+    const double info_part = std::min(1.0, state_.information_heading_rad_s / (2.0 * params_.min_heading_information_rad_s));
+    const double std_part = std::max(0.0, 1.0 - state_.heading_std_deg / 2.0);
+    state_.heading_rating = info_part * std_part;
+  }
+
   Params params_;
   State state_;
-  // Per-sample window: M (9, row-major) then R(1<-2) (9, row-major), float, one array per entry.
-  alignas(64) std::array<std::array<float, kPadded>, 18> columns_{};
+  // Per-sample window, float, one array per entry. Fixed heading: M (9, row-major), R(1<-2) (9).
+  // Estimated heading: R1 (9), R2 (9), R1 w1 (3), R2 w2 (3).
+  alignas(64) std::array<std::array<float, kPadded>, 24> columns_{};
   std::array<Rates, kWindow> rate_counts_upper_{};
   std::array<Rates, kWindow> rate_counts_fore_{};
   std::array<uint8_t, kWindow> moving_{};

@@ -1,0 +1,248 @@
+// JointAxisEstimator, heading mode (issue 6): R(1<-2) = R1^T Rz(delta) R2 with delta estimated
+// with the axes. 5-parameter derivatives against finite differences, recovery of delta from a large
+// start-up offset and after a step change, holding delta while it is unobservable (flexion axis
+// vertical, rest), no NaN.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <algorithm>
+#include <random>
+#include <vector>
+
+#include "elbowcal/joint_axis_estimator.hpp"
+#include "test_joint_axis_estimator_synth.hpp"
+
+namespace {
+
+using namespace elbowcal;
+using axis_synth::axis_error_deg;
+using Estimator = JointAxisEstimator<500>;
+
+JointAxisEstimatorParams heading_params() {
+  JointAxisEstimatorParams p;
+  p.heading_mode = AxisHeadingMode::estimated;
+  return p;
+}
+
+double angle_diff_deg(double a_rad, double b_rad) {
+  return std::abs(std::remainder(a_rad - b_rad, 2.0 * kPi)) * kDegPerRad;
+}
+
+void feed(Estimator& est, axis_synth::Arm& arm, double seconds, bool& any_nan) {
+  const long n = std::lround(seconds * arm.config().rate_hz);
+  for (long k = 0; k < n; ++k) {
+    const auto s = arm.next();
+    est.push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    est.step();
+    any_nan = any_nan || !est.flexion_axis().allFinite() || !est.pronation_axis().allFinite() ||
+              !std::isfinite(est.heading_offset_rad()) || !std::isfinite(est.heading_rating()) ||
+              !std::isfinite(est.rms_residual_rad_s());
+  }
+}
+
+TEST(JointAxisEstimatorHeading, GradientMatchesCentralDifferences) {
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.rest_s = 0.0;
+    cfg.heading_offset_rad = 0.4;
+    axis_synth::Arm arm(cfg);
+    auto est = std::make_unique<Estimator>(heading_params());
+    for (int k = 0; k < 500; ++k) {
+      const auto s = arm.next();
+      est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    }
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, 1.0);
+    for (int trial = 0; trial < 4; ++trial) {
+      const Vec3 a = Vec3(g(rng), g(rng), g(rng)).normalized();
+      const Vec3 b = Vec3(g(rng), g(rng), g(rng)).normalized();
+      const double d = 3.0 * g(rng);
+      const auto ev = est->evaluate(a, b, d);
+      ASSERT_EQ(ev.degenerate_samples, 0);
+      const double h = 1e-3;
+      Vec5 fd;
+      for (int i = 0; i < 5; ++i) {
+        Eigen::Vector2d u = Eigen::Vector2d::Zero();
+        u[i % 2] = h;
+        double plus = 0.0;
+        double minus = 0.0;
+        if (i < 2) {
+          plus = est->evaluate(axis_detail::retract(a, ev.flexion_tangent, u), b, d).cost;
+          minus = est->evaluate(axis_detail::retract(a, ev.flexion_tangent, -u), b, d).cost;
+        } else if (i < 4) {
+          plus = est->evaluate(a, axis_detail::retract(b, ev.pronation_tangent, u), d).cost;
+          minus = est->evaluate(a, axis_detail::retract(b, ev.pronation_tangent, -u), d).cost;
+        } else {
+          plus = est->evaluate(a, b, d + h).cost;
+          minus = est->evaluate(a, b, d - h).cost;
+        }
+        fd[i] = (plus - minus) / (2.0 * h);
+      }
+      const double scale = std::max(ev.gradient.norm(), 1e-3 * ev.cost);
+      EXPECT_LT((fd - ev.gradient).norm(), 1e-3 * scale)
+          << "seed " << seed << "\nanalytic " << ev.gradient.transpose() << "\nfd " << fd.transpose();
+    }
+  }
+}
+
+TEST(JointAxisEstimatorHeading, SameCostAsFixedModeWhenDeltaMatches) {
+  // Fixed mode on data with heading error x must equal heading mode at delta = -x.
+  axis_synth::Config cfg;
+  cfg.seed = 9;
+  cfg.rest_s = 0.0;
+  axis_synth::Arm arm_fixed(cfg);
+  cfg.heading_offset_rad = 0.7;
+  axis_synth::Arm arm_head(cfg);
+  auto fixed = std::make_unique<Estimator>();
+  auto head = std::make_unique<Estimator>(heading_params());
+  for (int k = 0; k < 500; ++k) {
+    const auto s1 = arm_fixed.next();
+    fixed->push(s1.gyr_upper_rad_s, s1.gyr_fore_rad_s, s1.q_upper, s1.q_fore);
+    const auto s2 = arm_head.next();
+    head->push(s2.gyr_upper_rad_s, s2.gyr_fore_rad_s, s2.q_upper, s2.q_fore);
+  }
+  const Vec3 a = Vec3(0.3, 0.5, -0.8).normalized();
+  const Vec3 b = Vec3(-0.6, 0.2, 0.4).normalized();
+  const double c_fixed = fixed->evaluate(a, b).cost;
+  const double c_head = head->evaluate(a, b, -0.7).cost;
+  EXPECT_NEAR(c_head, c_fixed, 1e-4 * c_fixed);
+}
+
+TEST(JointAxisEstimatorHeading, RecoversLargeOffsetAtStartUpAndAfterAStep) {
+  for (uint64_t seed : {11u, 12u, 13u, 14u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_offset_rad = (seed % 2 == 0 ? 150.0 : -70.0) * kRadPerDeg;  // includes the pi ambiguity
+    cfg.heading_step_time_s = cfg.rest_s + 15.0;
+    cfg.heading_step_rad = cfg.heading_offset_rad + 40.0 * kRadPerDeg;
+    axis_synth::Arm arm(cfg);
+    auto est = std::make_unique<Estimator>(heading_params());
+    bool any_nan = false;
+    feed(*est, arm, cfg.rest_s + 10.0, any_nan);
+    const double t1 = cfg.rest_s + 10.0;
+    EXPECT_LT(axis_error_deg(est->flexion_axis(), arm.flexion_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(est->pronation_axis(), arm.pronation_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(angle_diff_deg(est->heading_offset_rad(), -arm.heading_error_rad(t1)), 2.0) << "seed " << seed;
+    EXPECT_TRUE(est->heading_observable());
+    EXPECT_GT(est->heading_rating(), 0.5);
+    // Step of 40 deg at 15 s: recovered within 8 s (window 5 s + low pass 1 s).
+    feed(*est, arm, 5.0 + 8.0, any_nan);
+    const double t2 = cfg.rest_s + 23.0;
+    EXPECT_LT(angle_diff_deg(est->heading_offset_rad(), -arm.heading_error_rad(t2)), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(est->flexion_axis(), arm.flexion_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(est->pronation_axis(), arm.pronation_axis()), 2.0) << "seed " << seed;
+    EXPECT_FALSE(any_nan);
+    std::printf("seed %llu: delta %.2f deg (truth %.2f), axes %.2f / %.2f deg, rating %.2f, std %.3f deg\n",
+                static_cast<unsigned long long>(seed), est->heading_offset_rad() * kDegPerRad,
+                -arm.heading_error_rad(t2) * kDegPerRad, axis_error_deg(est->flexion_axis(), arm.flexion_axis()),
+                axis_error_deg(est->pronation_axis(), arm.pronation_axis()), est->heading_rating(),
+                est->heading_std_deg());
+  }
+}
+
+TEST(JointAxisEstimatorHeading, TracksASlowDrift) {
+  // 0.5 deg/s vertical gyro-bias difference: delta drifts by 20 deg over 40 s. The window estimate
+  // lags a drift by about half the window plus the low-pass time constant (0.5 deg/s * 3.5 s ~
+  // 1.75 deg), and where the arm's poses make delta weakly observable the error grows (known
+  // limitation, docs/axis-estimator.md). Checked: median of the per-seed RMS error after 8 s < 3 deg,
+  // every seed's RMS < 6 deg, no NaN. The table is printed.
+  std::vector<double> rms_all;
+  for (uint64_t seed : {21u, 22u, 23u, 24u, 25u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_drift_rad_s = 0.5 * kRadPerDeg;
+    axis_synth::Arm arm(cfg);
+    auto est = std::make_unique<Estimator>(heading_params());
+    bool any_nan = false;
+    double worst = 0.0;
+    double sum2 = 0.0;
+    int count = 0;
+    double worst_axis = 0.0;
+    for (int sec = 0; sec < 40; ++sec) {
+      feed(*est, arm, 1.0, any_nan);
+      const double t = static_cast<double>(sec + 1);
+      if (t > cfg.rest_s + 8.0) {
+        const double e = angle_diff_deg(est->heading_offset_rad(), -arm.heading_error_rad(t));
+        worst = std::max(worst, e);
+        sum2 += e * e;
+        ++count;
+        worst_axis = std::max({worst_axis, axis_error_deg(est->flexion_axis(), arm.flexion_axis()),
+                               axis_error_deg(est->pronation_axis(), arm.pronation_axis())});
+      }
+    }
+    const double rms = std::sqrt(sum2 / count);
+    rms_all.push_back(rms);
+    EXPECT_FALSE(any_nan);
+    EXPECT_LT(rms, 6.0) << "seed " << seed;
+    std::printf("seed %llu: drift 0.5 deg/s, delta error after 8 s: rms %.2f, worst %.2f deg; worst axis error %.2f deg\n",
+                static_cast<unsigned long long>(seed), rms, worst, worst_axis);
+  }
+  std::sort(rms_all.begin(), rms_all.end());
+  EXPECT_LT(rms_all[rms_all.size() / 2], 3.0);
+}
+
+TEST(JointAxisEstimatorHeading, HeldWhileUnobservable) {
+  for (uint64_t seed : {31u, 32u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_offset_rad = 20.0 * kRadPerDeg;
+    axis_synth::Arm arm(cfg);
+    auto est = std::make_unique<Estimator>(heading_params());
+    bool any_nan = false;
+    feed(*est, arm, cfg.rest_s + 10.0, any_nan);
+    ASSERT_LT(angle_diff_deg(est->heading_offset_rad(), -20.0 * kRadPerDeg), 2.0);
+    const double held = est->heading_offset_rad();
+    // Flexion axis vertical, no arm motion: a heading change is indistinguishable from flexion.
+    // Meanwhile the true heading error moves by 30 deg; delta must hold, rated 0.
+    axis_synth::Config c2 = cfg;
+    c2.rest_s = 0.0;
+    c2.flexion_axis_vertical = true;
+    c2.heading_offset_rad = 50.0 * kRadPerDeg;
+    axis_synth::Arm arm2(c2);
+    int unobservable = 0;
+    const long n = 1500;
+    for (long k = 0; k < n; ++k) {
+      const auto s = arm2.next();
+      est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+      est->step();
+      if (k > 600) {
+        unobservable += est->heading_observable() ? 0 : 1;
+        EXPECT_EQ(est->heading_rating(), est->heading_observable() ? est->heading_rating() : 0.0);
+      }
+      any_nan = any_nan || !std::isfinite(est->heading_offset_rad()) || !est->flexion_axis().allFinite();
+    }
+    EXPECT_GT(unobservable, 800) << "seed " << seed << ": heading information "
+                                 << est->heading_information_rad_s();
+    EXPECT_LT(angle_diff_deg(est->heading_offset_rad(), held), 3.0) << "seed " << seed << ": delta must hold";
+    EXPECT_FALSE(any_nan);
+    // Rest: held too, rated 0.
+    Quat qu;
+    Quat qf;
+    arm2.truth(15.0, qu, qf);
+    const double before = est->heading_offset_rad();
+    for (int k = 0; k < 300; ++k) {
+      est->push(Vec3::Zero(), Vec3::Zero(), qu, qf);
+      est->step();
+    }
+    EXPECT_EQ(est->heading_offset_rad(), before);
+    EXPECT_EQ(est->heading_rating(), 0.0);
+    EXPECT_FALSE(est->heading_observable());
+  }
+}
+
+TEST(JointAxisEstimatorHeading, FixedModeReportsZero) {
+  axis_synth::Config cfg;
+  cfg.seed = 41;
+  axis_synth::Arm arm(cfg);
+  auto est = std::make_unique<Estimator>();
+  bool any_nan = false;
+  feed(*est, arm, 8.0, any_nan);
+  EXPECT_EQ(est->heading_offset_rad(), 0.0);
+  EXPECT_EQ(est->heading_rating(), 0.0);
+  EXPECT_FALSE(est->heading_observable());
+}
+
+}  // namespace
