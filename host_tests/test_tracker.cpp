@@ -152,6 +152,39 @@ TEST(Tracker, LeftArmPronationIsAnatomical) {
   EXPECT_GT(wp, 10.0);
 }
 
+TEST(Tracker, SixDimensionalHeadingFromTheConstraint) {
+  // No magnetometer: the filters' headings are unrelated; delta comes from the joint constraint.
+  for (uint64_t seed : {71u, 72u}) {
+    SCOPED_TRACE(seed);
+    sim::SimParams p;
+    p.seed = seed;
+    p.duration_s = 30.0;
+    p.mag_enabled = false;
+    TrackerParams t;
+    t.heading = HeadingMode::imu_6d;
+    const RunResult r = run(p, t);
+    ASSERT_TRUE(r.summary.converged);
+    for (const auto& o : r.outputs) {
+      expect_no_nan(o);
+      ASSERT_TRUE(o.heading_valid);
+      ASSERT_TRUE(std::isfinite(o.heading_offset_deg) && std::isfinite(o.heading_rating));
+    }
+    double flexion_rmse = 0.0, pronation_rmse = 0.0;
+    angle_rmse(r, r.summary.converged_t_s + 10.0, flexion_rmse, pronation_rmse);
+    EXPECT_LT(flexion_rmse, 2.5);
+    EXPECT_LT(pronation_rmse, 5.0);
+    // auto on a recording without magnetometers resolves to the same 6d run, bit for bit.
+    TrackerParams automatic;
+    automatic.heading = HeadingMode::automatic;
+    const RunResult a = run(p, automatic);
+    ASSERT_EQ(a.outputs.size(), r.outputs.size());
+    for (std::size_t i = 0; i < r.outputs.size(); ++i) {
+      ASSERT_EQ(a.outputs[i].flexion_deg, r.outputs[i].flexion_deg);
+      ASSERT_EQ(a.outputs[i].heading_offset_deg, r.outputs[i].heading_offset_deg);
+    }
+  }
+}
+
 TEST(Tracker, NaNSamplesAreSkippedAndCounted) {
   sim::SimParams p;
   p.seed = 31;

@@ -50,8 +50,10 @@ ZeroPoseParams zero_pose_params(const TrackerParams& p) {
   return z;
 }
 
-JointAxisEstimatorParams axis_params(const TrackerParams& p) {
+JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mode) {
   JointAxisEstimatorParams a;
+  a.heading_mode = mode;
+  a.sample_rate_hz = 1.0 / sample_period_s(p);
   // The estimator's defaults are in samples for 100 Hz; scale the time-like ones to the rate.
   const double scale = (1.0 / sample_period_s(p)) / 100.0;
   a.min_samples = std::max(10, static_cast<int>(std::lround(a.min_samples * scale)));
@@ -68,7 +70,11 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       filter_upper_(OrientationFilterParams{}, sample_period_s(params)),
       filter_fore_(OrientationFilterParams{}, sample_period_s(params)),
       zero_pose_(zero_pose_params(params)),
-      estimator_(axis_params(params)) {
+      estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
+      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)) {
+  heading_in_effect_ = params_.heading;
+  heading_resolved_ = params_.heading != HeadingMode::automatic;
+  heading_estimated_ = params_.heading == HeadingMode::imu_6d;
   const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
   carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
   axis_alpha_ = params_.axis_smoothing_s > 0.0
@@ -126,10 +132,10 @@ template <int kWindow>
 double BasicElbowTracker<kWindow>::quality(const ElbowAngles& angles) const {
   (void)angles;
   const double axis_std_deg =
-      std::max(estimator_.flexion_axis_std_deg(), estimator_.pronation_axis_std_deg());
+      std::max(axis_estimator().flexion_axis_std_deg(), axis_estimator().pronation_axis_std_deg());
   const double axis_term =
       std::isfinite(axis_std_deg) ? clamp01(1.0 - axis_std_deg / params_.quality_axis_std_zero_deg) : 0.0;
-  const double ratio = estimator_.residual_ratio();
+  const double ratio = axis_estimator().residual_ratio();
   const double residual_term =
       std::isfinite(ratio) ? clamp01(1.0 - ratio / params_.quality_residual_ratio_zero) : 0.0;
   const double carrying_term = clamp01(1.0 - state_.carrying_abs_smoothed_rad * kDegPerRad /
@@ -148,7 +154,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     // Skipped whole: neither the filters nor the window see it.
     ++summary_.skipped_samples;
     out.hold = HoldReason::bad_sample;
-    out.axes_valid = estimator_.has_estimate() && state_.have_axis_reference;
+    out.axes_valid = estimator().has_estimate() && state_.have_axis_reference;
     if (out.axes_valid) {
       out.flexion_axis_upper = state_.flexion_sign * state_.flexion_reference;
       out.pronation_axis_fore = state_.pronation_sign * state_.pronation_reference;
@@ -156,8 +162,15 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     return out;
   }
 
+  if (!heading_resolved_) {
+    // auto: a recording with magnetometers trusts them (9d), one without estimates delta (6d).
+    const bool has_mag = sample.upper.has_mag && sample.fore.has_mag;
+    heading_in_effect_ = has_mag ? HeadingMode::mag_9d : HeadingMode::imu_6d;
+    heading_estimated_ = !has_mag;
+    heading_resolved_ = true;
+  }
   const bool use_mag =
-      params_.heading != HeadingMode::imu_6d && sample.upper.has_mag && sample.fore.has_mag;
+      heading_in_effect_ != HeadingMode::imu_6d && sample.upper.has_mag && sample.fore.has_mag;
   if (use_mag) {
     filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.upper.mag);
     filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2, sample.fore.mag);
@@ -167,8 +180,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
   const Quat q_upper = filter_upper_.orientation();
   const Quat q_fore = filter_fore_.orientation();
-  const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();
-  const Mat3 r_upper_from_fore = q_upper_from_fore.toRotationMatrix();
+  const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();  // delta = 0
 
   // Zero pose.
   const ZeroPoseStatus zero_status =
@@ -176,8 +188,11 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
                         sample.fore.acc_m_s2, q_upper_from_fore);
   if (zero_status.event != ZeroPoseEvent::none) {
     const ZeroPose& zero = zero_pose_.zero_pose();
+    state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
     state_.zero_upper_from_fore = zero.r_upper_from_fore;
     state_.zero_acc_dir_fore = zero.acc_dir_fore;
+    state_.zero_acc_dir_upper = zero.acc_dir_upper;
+    state_.zero_heading_known = false;
     state_.zero_pose_valid = true;
     summary_.zero_pose_taken = true;
     if (zero_status.event == ZeroPoseEvent::captured) summary_.zero_pose_t_s = sample.t_s;
@@ -190,12 +205,38 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
 
   // One optimisation step on the window.
-  estimator_.push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore);
-  const AxisStepReport step = estimator_.step();
+  estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore);
+  const AxisStepReport step = estimator().step();
   out.hold = step.updated ? HoldReason::none : step.hold;
 
-  if (estimator_.has_estimate()) {
-    update_signs(estimator_.flexion_axis(), estimator_.pronation_axis(), out.flexion_axis_upper,
+  // Relative orientation with the heading offset: R1^T Rz(delta) R2 = Rot(R1^T z, delta) R1^T R2.
+  const bool heading_estimated = heading_estimated_;
+  const double delta_rad = heading_estimated ? estimator().heading_offset_rad() : 0.0;
+  Mat3 r_upper_from_fore = q_upper_from_fore.toRotationMatrix();
+  if (heading_estimated && std::isfinite(delta_rad)) {
+    double sin_half = 0.0, cos_half = 1.0;
+    portable_sincos(0.5 * delta_rad, sin_half, cos_half);
+    const Quat rz(cos_half, 0.0, 0.0, sin_half);
+    r_upper_from_fore = (q_upper.conjugate() * rz * q_fore).normalized().toRotationMatrix();
+    out.heading_valid = true;
+    out.heading_offset_deg = delta_rad * kDegPerRad;
+    out.heading_rating = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
+  }
+  // The zero pose was averaged with delta = 0; apply delta about the zero pose's vertical once
+  // delta is known (at convergence; the filters' bias estimation keeps its drift small meanwhile).
+  // Until then it follows the current delta, so the flexion-sign statistics see consistent angles.
+  if (state_.zero_pose_valid && !state_.zero_heading_known) {
+    state_.zero_upper_from_fore =
+        heading_estimated && std::isfinite(delta_rad)
+            ? Mat3(rotation_about(state_.zero_acc_dir_upper, delta_rad) * state_.zero_raw_upper_from_fore)
+            : state_.zero_raw_upper_from_fore;
+    state_.zero_heading_known =
+        !heading_estimated ||
+        (summary_.converged && sample.t_s - summary_.converged_t_s >= params_.heading_zero_lock_s);
+  }
+
+  if (estimator().has_estimate()) {
+    update_signs(estimator().flexion_axis(), estimator().pronation_axis(), out.flexion_axis_upper,
                  out.pronation_axis_fore);
     out.axes_valid = true;
   }
@@ -209,13 +250,18 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   if (angles_ok) {
     state_.carrying_abs_smoothed_rad +=
         carrying_alpha_ * (std::abs(angles.carrying_rad) - state_.carrying_abs_smoothed_rad);
-    if (!state_.flexion_sign_locked && summary_.motion_started) {
+    const bool heading_trusted =
+        !heading_estimated || estimator().heading_rating() >= params_.flexion_sign_min_heading_rating;
+    const bool axes_trusted = std::max(estimator().flexion_axis_std_deg(), estimator().pronation_axis_std_deg()) <
+                              params_.quality_axis_std_zero_deg;
+    if (!state_.flexion_sign_locked && summary_.motion_started && heading_trusted && axes_trusted) {
       state_.flexion_sum_rad += angles.flexion_rad;
       ++state_.flexion_count;
     }
   }
 
-  if (state_.state == TrackerState::calibrating && estimator_.converged() && state_.zero_pose_valid) {
+  if (state_.state == TrackerState::calibrating && estimator().converged() && state_.zero_pose_valid &&
+      state_.flexion_count >= params_.flexion_sign_min_samples) {
     // Lock the anatomical signs: flexion towards the larger (mean) excursion since the zero pose.
     const double mean_flexion_rad =
         state_.flexion_count > 0 ? state_.flexion_sum_rad / static_cast<double>(state_.flexion_count) : 0.0;

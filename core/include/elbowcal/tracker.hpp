@@ -48,6 +48,9 @@ struct TrackerInternalState {
   bool zero_pose_valid = false;
   Mat3 zero_upper_from_fore = Mat3::Identity();
   Vec3 zero_acc_dir_fore = Vec3::UnitZ();
+  Mat3 zero_raw_upper_from_fore = Mat3::Identity();  ///< R1^T R2 at the zero pose (delta = 0)
+  Vec3 zero_acc_dir_upper = Vec3::UnitZ();  ///< vertical in IMU1 at the zero pose (delta's axis)
+  bool zero_heading_known = false;  ///< the zero pose has had delta applied
   bool smoothing_started = false;
   Vec3 flexion_smoothed = Vec3::UnitX();    ///< continuity-signed, low-passed estimator axis (IMU1)
   Vec3 pronation_smoothed = Vec3::UnitX();  ///< continuity-signed, low-passed estimator axis (IMU2)
@@ -67,7 +70,10 @@ class BasicElbowTracker {
   void request_rezero();
   const TrackerSummary& summary() const { return summary_; }
   const TrackerParams& params() const { return params_; }
-  const AxisEstimator& axis_estimator() const { return estimator_; }
+  /// The estimator in use: delta fixed (9d) or estimated (6d), chosen at the first sample in auto.
+  const AxisEstimator& axis_estimator() const { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
+  /// The heading mode in effect (auto resolved at the first valid sample).
+  HeadingMode heading_in_effect() const { return heading_in_effect_; }
   const OrientationFilter<double>& filter_upper() const { return filter_upper_; }
   const OrientationFilter<double>& filter_fore() const { return filter_fore_; }
   const ZeroPoseDetector& zero_pose_detector() const { return zero_pose_; }
@@ -81,7 +87,12 @@ class BasicElbowTracker {
   OrientationFilter<double> filter_upper_;
   OrientationFilter<double> filter_fore_;
   ZeroPoseDetector zero_pose_;
-  AxisEstimator estimator_;
+  AxisEstimator estimator_fixed_;    ///< delta = 0 (trust the magnetometers)
+  AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
+  bool heading_estimated_ = false;   ///< which of the two steps
+  bool heading_resolved_ = false;    ///< auto mode has seen its first valid sample
+  HeadingMode heading_in_effect_ = HeadingMode::mag_9d;
+  AxisEstimator& estimator() { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;
   TrackerSummary summary_;

@@ -40,22 +40,25 @@ struct TrackerOutput {
   bool axes_valid = false;           ///< an axis estimate exists (may still be unconverged)
   Vec3 flexion_axis_upper = Vec3::UnitX();  ///< unit flexion axis in IMU1 (upper arm) frame
   Vec3 pronation_axis_fore = Vec3::UnitX(); ///< unit pronation axis in IMU2 (forearm) frame
-  double quality = 0.0;              ///< 0..1, confidence in the current angles
+  double quality = 0.0;              ///< 0..1, confidence in the axes and the 2-DoF fit
+  bool heading_valid = false;        ///< heading_offset_deg is an estimate (not in mag_9d mode)
+  double heading_offset_deg = 0.0;   ///< delta: heading of IMU2's filter frame relative to IMU1's [deg]
+  double heading_rating = 0.0;       ///< 0..1, observability of delta now (0: held)
   HoldReason hold = HoldReason::none;
 };
 
-/// Where R(1<-2)'s heading comes from (issue 6 adds the constraint-based modes).
+/// Where R(1<-2)'s heading comes from: R(1<-2) = R1^T Rz(delta) R2 (docs/tracker.md).
 enum class HeadingMode : uint8_t {
-  mag_9d,  ///< both filters use their magnetometers when samples carry them (default)
-  imu_6d,  ///< magnetometers ignored
-  automatic,
+  mag_9d,     ///< filters use their magnetometers; delta = 0 (trust the field)
+  imu_6d,     ///< magnetometers ignored; delta estimated from the joint constraint
+  automatic,  ///< default: 9d when the first sample carries magnetometers, else 6d
 };
 const char* to_string(HeadingMode m);
 
 struct TrackerParams {
   double sample_rate_hz = 100.0;     ///< tick rate [Hz], default 100
   ArmSide side = ArmSide::right;     ///< selects the pronation sign convention, default right
-  HeadingMode heading = HeadingMode::mag_9d;  ///< default: magnetometer when present
+  HeadingMode heading = HeadingMode::automatic;  ///< default auto: 9d with magnetometers, else 6d
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
   double flexion_sign_min_mean_deg = 5.0;
@@ -75,6 +78,15 @@ struct TrackerParams {
   /// filters' correlated errors, and averaging over more than one window (M = 5 s) halves that.
   /// 0 disables the smoothing.
   double axis_smoothing_s = 5.0;
+  /// Heading estimated (6d, auto): the zero pose, averaged before delta was observable, takes the
+  /// current delta until this long after convergence, then keeps it [s], default 10. Later changes
+  /// of delta are drift of the filters' headings, which the zero must not follow.
+  double heading_zero_lock_s = 10.0;
+  /// Flexion sign: raw flexion samples (taken only while the axes and, when estimated, delta are
+  /// trustworthy) needed before tracking starts [ticks], default 100.
+  uint32_t flexion_sign_min_samples = 100;
+  /// Heading estimated: delta rating needed for a flexion-sign sample [1], default 0.3.
+  double flexion_sign_min_heading_rating = 0.3;
 };
 
 }  // namespace elbowcal
