@@ -3,6 +3,8 @@
 // Streams, each hashed (FNV-1a over the IEEE bit patterns) in blocks of one second so that a mismatch
 // names the first second that differs:
 //   input     the simulator's noisy samples (elbowcal::sim::ArmSimulator, portable sin/cos/log);
+//   counts    the same quantised to the chips' integer counts: the input of every stream below, so
+//             that they test the core alone;
 //   fixed6d   OrientationFilter<Q7_24>, 6D, both IMUs: orientation, bias, rest flag;
 //   fixed9d   OrientationFilter<Q7_24>, 9D: as above plus the magnetic-disturbance flag;
 //   double9d  OrientationFilter<double>, 9D (the tracker's filters);
@@ -16,6 +18,7 @@
 
 #include <bit>
 #include <cinttypes>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -101,6 +104,29 @@ void add_filter(Fnv& h, const OrientationFilter<T>& f, bool with_mag) {
   if (with_mag) h.add(f.mag_disturbed());
 }
 
+/// Sensor resolution of the board's chips at the firmware's full scales: LSM6DSO gyro 2000 dps
+/// (70 mdps/LSB), accelerometer 16 g (0.488 mg/LSB); LIS3MDL 4 gauss (6842 LSB/gauss, 100 uT/gauss).
+constexpr double kGyroLsb_rad_s = 70e-3 * kRadPerDeg;
+constexpr double kAccLsb_m_s2 = 0.488e-3 * 9.80665;
+constexpr double kMagLsb_uT = 100.0 / 6842.0;
+
+double quantize(double v, double lsb) {
+  const long long c = std::llround(v / lsb);
+  const long long clamped = c > 32767 ? 32767 : (c < -32768 ? -32768 : c);
+  return static_cast<double>(clamped) * lsb;
+}
+Vec3 quantize(const Vec3& v, double lsb) { return Vec3(quantize(v.x(), lsb), quantize(v.y(), lsb), quantize(v.z(), lsb)); }
+
+PairedSample to_counts(const PairedSample& in) {
+  PairedSample out = in;
+  for (ImuSample* imu : {&out.upper, &out.fore}) {
+    imu->gyr_rad_s = quantize(imu->gyr_rad_s, kGyroLsb_rad_s);
+    imu->acc_m_s2 = quantize(imu->acc_m_s2, kAccLsb_m_s2);
+    imu->mag = quantize(imu->mag, kMagLsb_uT);
+  }
+  return out;
+}
+
 void run_seed(uint64_t seed, Results& results) {
   sim::SimParams params;
   params.seed = seed;
@@ -122,18 +148,31 @@ void run_seed(uint64_t seed, Results& results) {
   Stream& double9d = results["double9d" + suffix];
   Stream& track = results["tracker" + suffix];
 
+  Stream& counts = results["counts" + suffix];
+
   sim::SimSample s;
   std::size_t n = 0;
   while (simulator.next(s)) {
-    const PairedSample& p = s.imu;
-    input.current.add(p.t_s);
-    for (const ImuSample* imu : {&p.upper, &p.fore}) {
+    input.current.add(s.imu.t_s);
+    for (const ImuSample* imu : {&s.imu.upper, &s.imu.fore}) {
       input.current.add(imu->gyr_rad_s);
       input.current.add(imu->acc_m_s2);
       input.current.add(imu->mag);
       input.current.add(imu->has_mag);
     }
     input.end_sample();
+
+    // What the core sees on the device: integer sensor counts times the scale. The simulator's own
+    // doubles may differ in the last bit between architectures (stream "input"); their counts
+    // differ only if a value lies within an ulp of a rounding boundary.
+    const PairedSample p = to_counts(s.imu);
+    counts.current.add(p.t_s);
+    for (const ImuSample* imu : {&p.upper, &p.fore}) {
+      counts.current.add(imu->gyr_rad_s);
+      counts.current.add(imu->acc_m_s2);
+      counts.current.add(imu->mag);
+    }
+    counts.end_sample();
 
     fixed6d_upper.update(p.upper.gyr_rad_s, p.upper.acc_m_s2);
     fixed6d_fore.update(p.fore.gyr_rad_s, p.fore.acc_m_s2);
@@ -305,7 +344,7 @@ TEST(CrossGoldenHash, OneUlpChangesTheHash) {
 
 // Independent seeds give independent streams (the golden is not one value repeated).
 TEST_F(CrossGolden, SeedsDiffer) {
-  for (const char* stream : {"input", "fixed6d", "fixed9d", "double9d", "tracker"}) {
+  for (const char* stream : {"input", "counts", "fixed6d", "fixed9d", "double9d", "tracker"}) {
     const auto& a = results_->at(std::string(stream) + " seed=" + std::to_string(kSeeds[0])).blocks;
     const auto& b = results_->at(std::string(stream) + " seed=" + std::to_string(kSeeds[1])).blocks;
     ASSERT_FALSE(a.empty());
