@@ -18,7 +18,9 @@ set(ELBOWCAL_CROSS_DEB_ARCH armhf)
 set(CMAKE_SYSTEM_PROCESSOR arm)
 # GCC 7.1 changed how 32-bit ARM passes small aggregates such as Fixed<24>; GCC notes it on every
 # call (-Wpsabi). It only matters when linking against code built by GCC < 7.1, which never happens.
-set(CMAKE_CXX_FLAGS_INIT "-Wno-psabi")
+# GCC 12 at -O3 on 32-bit ARM reports a false -Wrestrict inside libstdc++'s std::string::insert
+# (GCC PR 105329; host_tests/test_replay_cli.cpp), which -Werror turns into a build failure.
+set(CMAKE_CXX_FLAGS_INIT "-Wno-psabi -Wno-restrict")
 set(CMAKE_SYSTEM_NAME Linux)
 
 set(ELBOWCAL_SYSROOT "" CACHE PATH "Optional target root file system (empty: Debian multiarch on this machine)")
