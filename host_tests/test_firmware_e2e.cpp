@@ -124,9 +124,9 @@ int run(const std::vector<std::string>& args, const std::string& out_path, const
 int default_decimals(const std::string& column) {
   const recording::OutputPrecision p;
   if (column == "t") return -1;
-  if (column == "state" || column == "hold" || column == "heading_rating") return -2;
+  if (column == "state" || column == "hold") return -2;
   if (column.rfind("axis", 0) == 0) return p.axis_decimals;
-  if (column == "quality") return p.quality_decimals;
+  if (column == "quality" || column == "heading_rating") return p.quality_decimals;
   return p.angle_decimals;
 }
 
@@ -147,8 +147,7 @@ std::string replay_in_process(const std::string& raw_path, ArmSide side) {
   recording::RecordingRow row;
   while (reader->next(row) == recording::ReadStatus::row) {
     EXPECT_TRUE(row.sample_finite) << "line " << row.line;
-    recording::OutputRecord rec;
-    rec.tracker = tracker.tick(row.sample);
+    const recording::OutputRecord rec = recording::make_output_record(tracker.tick(row.sample));
     writer.write(rec);
   }
   EXPECT_EQ(reader->error(), "");

@@ -185,40 +185,7 @@ std::FILE* create_new(const std::string& path, std::string& error) {
   return f;
 }
 
-// Heading fields (issue 6) are copied from TrackerOutput as soon as the tracker has them.
-template <class O>
-concept HasHeadingOffset = requires(const O& o) {
-  { o.heading_offset_deg } -> std::convertible_to<double>;
-};
-template <class O>
-concept HasHeadingValid = requires(const O& o) {
-  { o.heading_valid } -> std::convertible_to<bool>;
-};
-template <class O>
-concept HasNumericHeadingRating = requires(const O& o) {
-  requires std::is_arithmetic_v<std::remove_cvref_t<decltype(o.heading_rating)>>;
-};
-template <class O>
-concept HasLabelHeadingRating = requires(const O& o) {
-  { to_string(o.heading_rating) } -> std::convertible_to<const char*>;
-};
-
-template <class O>
-void copy_heading(const O& out, OutputRecord& record) {
-  if constexpr (HasHeadingOffset<O>) {
-    bool valid = std::isfinite(static_cast<double>(out.heading_offset_deg));
-    if constexpr (HasHeadingValid<O>) valid = valid && out.heading_valid;
-    record.heading_valid = valid;
-    record.heading_offset_deg = static_cast<double>(out.heading_offset_deg);
-  }
-  if constexpr (HasNumericHeadingRating<O>) {
-    record.heading_rating_valid = true;
-    record.heading_rating = static_cast<double>(out.heading_rating);
-  } else if constexpr (HasLabelHeadingRating<O>) {
-    record.heading_rating_label = to_string(out.heading_rating);
-  }
-}
-constexpr bool kTrackerOutputsHeading = HasHeadingOffset<TrackerOutput>;
+constexpr bool kTrackerOutputsHeading = true;  // heading_offset_deg / heading_rating (issue 6)
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -386,8 +353,7 @@ bool Replay::process(const RecordingRow& row) {
   }
   if (row.sample_finite) {
     const TrackerOutput out = tracker_->tick(row.sample);
-    record.tracker = out;
-    copy_heading(out, record);
+    record = recording::make_output_record(out);
     last_out_ = out;
     have_last_out_ = true;
     if (out.axes_valid) {
@@ -421,8 +387,7 @@ bool Replay::process(const RecordingRow& row) {
     }
   } else {
     // Skipped: the estimator never sees it; the row keeps the last state, without angles.
-    if (have_last_out_) record.tracker = last_out_;
-    copy_heading(record.tracker, record);
+    if (have_last_out_) record = recording::make_output_record(last_out_);
     record.tracker.t_s = row.sample.t_s;
     record.t_valid = row.t_finite;
     record.tracker.angles_valid = false;

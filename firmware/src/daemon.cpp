@@ -247,8 +247,7 @@ bool OutputWriter::open(std::string& error) {
 }
 
 void OutputWriter::write_record(const TickRecord& record) {
-  recording::OutputRecord out;
-  out.tracker = record.output;
+  const recording::OutputRecord out = recording::make_output_record(record.output);
   if (stdout_writer_) stdout_writer_->write(out);
   if (udp_formatter_) {
     const std::string_view line = udp_formatter_->format(out);

@@ -5,6 +5,8 @@
 // Host-side only (allocates, does I/O). Format: docs/replay.md, "The output CSV".
 #pragma once
 
+#include <cmath>
+
 #include <array>
 #include <cstdint>
 #include <cstdio>
@@ -42,6 +44,19 @@ struct OutputRecord {
   double heading_rating = 0.0;    ///< 0..1 confidence in heading_offset_deg
   const char* heading_rating_label = nullptr;  ///< if set, written instead of the number (categorical rating)
 };
+
+/// The output row for one tracker output, as elbow-replay and elbowd both write it: the heading
+/// fields are filled only when the tracker has a delta estimate (6d), else written empty.
+inline OutputRecord make_output_record(const TrackerOutput& out) {
+  OutputRecord record;
+  record.tracker = out;
+  record.heading_valid = out.heading_valid && std::isfinite(out.heading_offset_deg);
+  record.heading_offset_deg = out.heading_offset_deg;
+  record.heading_rating_valid = out.heading_valid && std::isfinite(out.heading_rating);
+  record.heading_rating = out.heading_rating;
+  return record;
+}
+
 
 enum class OutputFormat : uint8_t {
   csv,         ///< header row, then one comma-separated row per sample
