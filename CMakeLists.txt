@@ -23,7 +23,10 @@ if(ELBOWCAL_WERROR)
   add_compile_options(-Werror)
 endif()
 if(ELBOWCAL_SANITIZE)
-  add_compile_options(-fsanitize=${ELBOWCAL_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # GCC 12's -Wmaybe-uninitialized gives false positives inside libstdc++ (<regex>, std::function)
+  # once the sanitizers' instrumentation changes inlining; the warning stays on in normal builds.
+  add_compile_options(-fsanitize=${ELBOWCAL_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all
+                      -Wno-maybe-uninitialized)
   add_link_options(-fsanitize=${ELBOWCAL_SANITIZE})
 endif()
 
