@@ -23,10 +23,11 @@ if(ELBOWCAL_WERROR)
   add_compile_options(-Werror)
 endif()
 if(ELBOWCAL_SANITIZE)
-  # GCC 12's -Wmaybe-uninitialized gives false positives inside libstdc++ (<regex>, std::function)
-  # once the sanitizers' instrumentation changes inlining; the warning stays on in normal builds.
+  # GCC 12 gives false positives once the sanitizers' instrumentation changes inlining:
+  # -Wmaybe-uninitialized inside libstdc++ (<regex>, std::function), and -Wmismatched-new-delete on
+  # the tests' counting operator new/delete pair (malloc/free). Both stay on in normal builds.
   add_compile_options(-fsanitize=${ELBOWCAL_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all
-                      -Wno-maybe-uninitialized)
+                      -Wno-maybe-uninitialized -Wno-mismatched-new-delete)
   add_link_options(-fsanitize=${ELBOWCAL_SANITIZE})
 endif()
 
