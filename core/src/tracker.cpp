@@ -129,8 +129,7 @@ void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec
 }
 
 template <int kWindow>
-double BasicElbowTracker<kWindow>::quality(const ElbowAngles& angles) const {
-  (void)angles;
+double BasicElbowTracker<kWindow>::quality() const {
   const double axis_std_deg =
       std::max(axis_estimator().flexion_axis_std_deg(), axis_estimator().pronation_axis_std_deg());
   const double axis_term =
@@ -282,7 +281,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
 
   out.state = state_.state;
-  out.quality = out.axes_valid ? quality(angles) : 0.0;
+  out.quality = out.axes_valid ? quality() : 0.0;
   if (state_.state == TrackerState::tracking && angles_ok) {
     out.angles_valid = true;
     out.flexion_deg = angles.flexion_rad * kDegPerRad;

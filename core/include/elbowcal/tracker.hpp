@@ -81,7 +81,7 @@ class BasicElbowTracker {
  private:
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
-  double quality(const ElbowAngles& angles) const;
+  double quality() const;
 
   TrackerParams params_;
   OrientationFilter<double> filter_upper_;
