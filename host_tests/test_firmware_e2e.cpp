@@ -124,7 +124,7 @@ int run(const std::vector<std::string>& args, const std::string& out_path, const
 int default_decimals(const std::string& column) {
   const recording::OutputPrecision p;
   if (column == "t") return -1;
-  if (column == "state" || column == "hold") return -2;
+  if (column == "state" || column == "hold" || column == "heading_source") return -2;
   if (column.rfind("axis", 0) == 0) return p.axis_decimals;
   if (column == "quality" || column == "heading_rating") return p.quality_decimals;
   return p.angle_decimals;

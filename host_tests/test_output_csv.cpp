@@ -53,7 +53,7 @@ OutputRecord tracking_record() {
 TEST(OutputCsv, HeaderNamesEveryColumnInOrder) {
   EXPECT_EQ(OutputCsvWriter::header(),
             "t,flexion_deg,pronation_deg,carrying_deg,axis1_x,axis1_y,axis1_z,axis2_x,axis2_y,axis2_z,"
-            "state,quality,hold,heading_offset_deg,heading_rating");
+            "state,quality,hold,heading_offset_deg,heading_rating,heading_source");
 }
 
 TEST(OutputCsv, FormatsATrackingRow) {
@@ -61,17 +61,17 @@ TEST(OutputCsv, FormatsATrackingRow) {
   OutputRecord r = tracking_record();
   EXPECT_EQ(w.format(r),
             "40.01,12.3457,-45.0000,0.0000,0.600000,-0.800000,0.000000,0.000000,0.000000,-1.000000,"
-            "tracking,0.8765,none,,\n");
+            "tracking,0.8765,none,,,magnetometer\n");
   r.heading_valid = true;
   r.heading_offset_deg = -3.21;
   r.heading_rating_valid = true;
   r.heading_rating = 0.5;
   EXPECT_EQ(w.format(r),
             "40.01,12.3457,-45.0000,0.0000,0.600000,-0.800000,0.000000,0.000000,0.000000,-1.000000,"
-            "tracking,0.8765,none,-3.2100,0.5000\n");
+            "tracking,0.8765,none,-3.2100,0.5000,magnetometer\n");
   r.heading_rating_label = "held";
   const std::string labelled(w.format(r));
-  EXPECT_TRUE(labelled.ends_with(",tracking,0.8765,none,-3.2100,held\n")) << labelled;
+  EXPECT_TRUE(labelled.ends_with(",tracking,0.8765,none,-3.2100,held,magnetometer\n")) << labelled;
 }
 
 TEST(OutputCsv, InvalidFieldsAreEmpty) {
@@ -86,11 +86,11 @@ TEST(OutputCsv, InvalidFieldsAreEmpty) {
   r.tracker.pronation_axis_fore = Vec3(0, 1, 0);
   r.tracker.hold = HoldReason::low_excitation;
   EXPECT_EQ(w.format(r), "1.5,,,,1.000000,0.000000,0.000000,0.000000,1.000000,0.000000,calibrating,0.0000,"
-                         "low_excitation,,\n");
+                         "low_excitation,,,magnetometer\n");
   r.tracker.axes_valid = false;
   r.t_valid = false;
   r.hold_valid = false;
-  EXPECT_EQ(w.format(r), ",,,,,,,,,,calibrating,0.0000,,,\n");
+  EXPECT_EQ(w.format(r), ",,,,,,,,,,calibrating,0.0000,,,,magnetometer\n");
 }
 
 TEST(OutputCsv, NeverPrintsNanOrInf) {
@@ -107,7 +107,7 @@ TEST(OutputCsv, NeverPrintsNanOrInf) {
   r.heading_offset_deg = kInf;
   r.heading_rating_valid = true;
   r.heading_rating = kNaN;
-  EXPECT_EQ(csv.format(r), ",,,,,0.000000,1.000000,0.000000,0.000000,-1.000000,tracking,,none,,\n");
+  EXPECT_EQ(csv.format(r), ",,,,,0.000000,1.000000,0.000000,0.000000,-1.000000,tracking,,none,,,magnetometer\n");
   const std::string line(json.format(r));
   EXPECT_EQ(line.find("nan"), std::string::npos) << line;
   EXPECT_EQ(line.find("inf"), std::string::npos) << line;
@@ -115,7 +115,8 @@ TEST(OutputCsv, NeverPrintsNanOrInf) {
             "{\"t\":null,\"flexion_deg\":null,\"pronation_deg\":null,\"carrying_deg\":null,"
             "\"axis1_x\":null,\"axis1_y\":0.000000,\"axis1_z\":1.000000,\"axis2_x\":0.000000,"
             "\"axis2_y\":0.000000,\"axis2_z\":-1.000000,\"state\":\"tracking\",\"quality\":null,"
-            "\"hold\":\"none\",\"heading_offset_deg\":null,\"heading_rating\":null}\n");
+            "\"hold\":\"none\",\"heading_offset_deg\":null,\"heading_rating\":null,"
+            "\"heading_source\":\"magnetometer\"}\n");
 }
 
 TEST(OutputCsv, JsonLinesUseNullForEmpty) {
@@ -126,7 +127,7 @@ TEST(OutputCsv, JsonLinesUseNullForEmpty) {
             "{\"t\":0.25,\"flexion_deg\":null,\"pronation_deg\":null,\"carrying_deg\":null,"
             "\"axis1_x\":null,\"axis1_y\":null,\"axis1_z\":null,\"axis2_x\":null,\"axis2_y\":null,"
             "\"axis2_z\":null,\"state\":\"zeroing\",\"quality\":0.0000,\"hold\":\"none\","
-            "\"heading_offset_deg\":null,\"heading_rating\":null}\n");
+            "\"heading_offset_deg\":null,\"heading_rating\":null,\"heading_source\":\"magnetometer\"}\n");
 }
 
 TEST(OutputCsv, TimeIsWrittenSoItReadsBackExactly) {
@@ -217,12 +218,12 @@ TEST(OutputCsv, IdenticalRecordsGiveIdenticalBytesInFiles) {
     for (const char c : text_a) lines += c == '\n';
     EXPECT_EQ(lines, 501u);
     EXPECT_EQ(text_a.find("nan"), std::string::npos);
-    // Every line has 15 fields.
+    // Every line has 16 fields.
     std::size_t start = 0;
     while (start < text_a.size()) {
       const std::size_t end = text_a.find('\n', start);
       const std::string line = text_a.substr(start, end - start);
-      EXPECT_EQ(std::count(line.begin(), line.end(), ','), 14) << line;
+      EXPECT_EQ(std::count(line.begin(), line.end(), ','), 15) << line;
       start = end + 1;
     }
   }

@@ -281,10 +281,11 @@ TEST_F(ReplayCli, OneRowPerInputRowWithTheSameTime) {
     ASSERT_EQ(out_lines.size(), static_cast<std::size_t>(rows) + 1);
     EXPECT_EQ(out_lines[0],
               "t,flexion_deg,pronation_deg,carrying_deg,axis1_x,axis1_y,axis1_z,axis2_x,axis2_y,axis2_z,"
-              "state,quality,hold,heading_offset_deg,heading_rating");
+              "state,quality,hold,heading_offset_deg,heading_rating,heading_source");
     for (int i = 0; i < rows; ++i) {
       const std::vector<std::string> of = split_fields(out_lines[i + 1]);
-      ASSERT_EQ(of.size(), 15u) << out_lines[i + 1];
+      ASSERT_EQ(of.size(), 16u) << out_lines[i + 1];
+      EXPECT_TRUE(of[15] == "magnetometer" || of[15] == "constraint") << of[15];
       EXPECT_EQ(of[0], split_fields(in_lines[i + 2])[0]) << "row " << i;
       EXPECT_TRUE(of[10] == "zeroing" || of[10] == "calibrating" || of[10] == "tracking") << of[10];
     }

@@ -528,6 +528,10 @@ void Replay::print_summary() const {
   }
   if (!kTrackerOutputsHeading) heading += "; no heading offset output yet";
   line(heading);
+  if (s.heading_source_switches || s.constraint_heading_ticks) {
+    line("  heading source:   " + std::to_string(s.constraint_heading_ticks) + " ticks from the constraint, " +
+         std::to_string(s.heading_source_switches) + " switches");
+  }
   line(std::string("  side:             ") + (opt_.side == ArmSide::left ? "left" : "right"));
   line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
@@ -612,6 +616,8 @@ std::string Replay::summary_json() const {
   j.string("heading_source", opt_.heading_given ? "option" : "tracker_default");
   j.boolean("heading_mode_wired", kHeadingParamWired);
   j.boolean("heading_offset_output", kTrackerOutputsHeading);
+  j.integer("heading_source_switches", s.heading_source_switches);
+  j.integer("constraint_heading_ticks", s.constraint_heading_ticks);
   j.string("side", opt_.side == ArmSide::left ? "left" : "right");
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);

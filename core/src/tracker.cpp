@@ -23,6 +23,7 @@ const char* to_string(HoldReason r) {
     case HoldReason::degenerate_axes: return "degenerate_axes";
     case HoldReason::bad_sample: return "bad_sample";
     case HoldReason::step_rejected: return "step_rejected";
+    case HoldReason::field_disturbed: return "field_disturbed";
   }
   return "?";
 }
@@ -50,6 +51,25 @@ ZeroPoseParams zero_pose_params(const TrackerParams& p) {
   return z;
 }
 
+HeadingMonitorParams heading_monitor_params(const TrackerParams& p) {
+  HeadingMonitorParams h = p.heading_monitor;
+  h.sample_rate_hz = 1.0 / sample_period_s(p);
+  return h;
+}
+
+// Heading of the earth-frame rotation from the 6D filter's frame to the 9D one [rad].
+double heading_between(const Quat& q_9d, const Quat& q_6d) {
+  const Quat d = q_9d * q_6d.conjugate();
+  return 2.0 * portable_atan2(d.z(), d.w());
+}
+
+// q with its earth frame turned by delta about the vertical: Rz(delta) R.
+Quat turned_about_vertical(const Quat& q, double delta_rad) {
+  double sin_half = 0.0, cos_half = 1.0;
+  portable_sincos(0.5 * delta_rad, sin_half, cos_half);
+  return (Quat(cos_half, 0.0, 0.0, sin_half) * q).normalized();
+}
+
 JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mode) {
   JointAxisEstimatorParams a;
   a.heading_mode = mode;
@@ -71,7 +91,10 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       filter_fore_(OrientationFilterParams{}, sample_period_s(params)),
       zero_pose_(zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
-      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)) {
+      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
+      heading_monitor_(heading_monitor_params(params)),
+      reference_upper_(OrientationFilterParams{}, sample_period_s(params)),
+      reference_fore_(OrientationFilterParams{}, sample_period_s(params)) {
   heading_in_effect_ = params_.heading;
   heading_resolved_ = params_.heading != HeadingMode::automatic;
   heading_estimated_ = params_.heading == HeadingMode::imu_6d;
@@ -99,7 +122,7 @@ void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec
   state_.flexion_reference = a;
   state_.pronation_reference = b;
   state_.have_axis_reference = true;
-  if (state_.state == TrackerState::tracking) {
+  if (state_.state == TrackerState::tracking && !(axes_held_ && state_.smoothing_started)) {
     // Low-pass on the sphere (normalised EMA): no trigonometry, stays unit.
     if (!state_.smoothing_started) {
       state_.flexion_smoothed = a;
@@ -148,6 +171,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   TrackerOutput out;
   out.t_s = std::isfinite(sample.t_s) ? sample.t_s : 0.0;
   out.state = state_.state;
+  out.heading_source = heading_estimated_ ? HeadingSource::constraint : HeadingSource::magnetometer;
 
   if (!std::isfinite(sample.t_s) || !is_finite(sample.upper) || !is_finite(sample.fore)) {
     // Skipped whole: neither the filters nor the window see it.
@@ -162,9 +186,10 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
 
   if (!heading_resolved_) {
-    // auto: a recording with magnetometers trusts them (9d), one without estimates delta (6d).
+    // auto: a recording without magnetometers estimates delta (6d); one with them uses the 9d
+    // filters and lets the heading monitor switch R's heading to the constraint when they disagree.
     const bool has_mag = sample.upper.has_mag && sample.fore.has_mag;
-    heading_in_effect_ = has_mag ? HeadingMode::mag_9d : HeadingMode::imu_6d;
+    heading_in_effect_ = has_mag ? HeadingMode::automatic : HeadingMode::imu_6d;
     heading_estimated_ = !has_mag;
     heading_resolved_ = true;
   }
@@ -203,10 +228,37 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     summary_.motion_onset_t_s = sample.t_s;
   }
 
-  // One optimisation step on the window.
-  estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore);
-  const AxisStepReport step = estimator().step();
-  out.hold = step.updated ? HoldReason::none : step.hold;
+  // auto with magnetometers: while the monitor hands the heading to the constraint, the window and
+  // the angles see the forearm's frame turned by the constraint's delta (R1^T Rz(delta) R2).
+  const bool monitored = !heading_estimated_;
+  const double applied_delta_rad =
+      heading_in_effect_ == HeadingMode::automatic ? heading_monitor_.applied_delta_rad() : 0.0;
+  const Quat q_fore_applied = applied_delta_rad != 0.0 ? turned_about_vertical(q_fore, applied_delta_rad) : q_fore;
+
+  // One optimisation step on the window. While the constraint supplies the heading, the axes were
+  // converged on clean data and stay: the window pauses, because stepping the axes on samples
+  // corrected by the monitor's delta (itself fitted with these axes) lets both drift together
+  // along the direction the joint leaves poorly observed.
+  axes_held_ = applied_delta_rad != 0.0;
+  if (axes_held_) {
+    out.hold = HoldReason::field_disturbed;
+  } else {
+    estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore_applied);
+    const AxisStepReport step = estimator().step();
+    out.hold = step.updated ? HoldReason::none : step.hold;
+  }
+  if (monitored && heading_in_effect_ == HeadingMode::automatic) {
+    reference_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
+    reference_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
+    heading_monitor_.update_reference(heading_between(q_fore, reference_fore_.orientation()) -
+                                      heading_between(q_upper, reference_upper_.orientation()));
+  }
+  if (monitored) {
+    // The monitor sees the raw 9d orientations and the estimator's (unsmoothed) axes.
+    heading_monitor_.update(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore,
+                            estimator().flexion_axis(), estimator().pronation_axis(),
+                            estimator().has_estimate() && estimator().converged());
+  }
 
   // Relative orientation with the heading offset: R1^T Rz(delta) R2 = Rot(R1^T z, delta) R1^T R2.
   const bool heading_estimated = heading_estimated_;
@@ -220,7 +272,18 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     out.heading_valid = true;
     out.heading_offset_deg = delta_rad * kDegPerRad;
     out.heading_rating = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
+    out.heading_source = HeadingSource::constraint;
+  } else if (monitored) {
+    if (applied_delta_rad != 0.0) {
+      r_upper_from_fore = (q_upper.conjugate() * q_fore_applied).normalized().toRotationMatrix();
+    }
+    out.heading_valid = estimator().has_estimate();
+    out.heading_offset_deg = heading_monitor_.disagreement_rad() * kDegPerRad;
+    out.heading_rating = clamp01(heading_monitor_.rating());
+    out.heading_source = applied_delta_rad != 0.0 ? HeadingSource::constraint : HeadingSource::magnetometer;
+    summary_.heading_source_switches = heading_monitor_.state().switches;
   }
+  if (out.heading_source == HeadingSource::constraint) ++summary_.constraint_heading_ticks;
   // The zero pose was averaged with delta = 0; apply delta about the zero pose's vertical once
   // delta is known (at convergence; the filters' bias estimation keeps its drift small meanwhile).
   // Until then it follows the current delta, so the flexion-sign statistics see consistent angles.

@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "elbowcal/elbow_angles.hpp"
+#include "elbowcal/heading_monitor.hpp"
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "elbowcal/orientation_filter.hpp"
 #include "elbowcal/tracker_types.hpp"
@@ -30,6 +31,8 @@ struct TrackerSummary {
   double converged_t_s = 0.0;        ///< time the state first became tracking
   bool flexion_sign_from_motion = false;   ///< false: too little excursion, estimator's sign kept
   bool pronation_sign_from_gravity = false;///< false: forearm near horizontal at zero pose
+  uint32_t heading_source_switches = 0;    ///< auto: changes between magnetometer and constraint
+  uint64_t constraint_heading_ticks = 0;   ///< ticks whose R(1<-2) heading came from the constraint
 };
 
 /// Mutable tracker state beyond the components' own (fixed size).
@@ -77,6 +80,8 @@ class BasicElbowTracker {
   const OrientationFilter<double>& filter_upper() const { return filter_upper_; }
   const OrientationFilter<double>& filter_fore() const { return filter_fore_; }
   const ZeroPoseDetector& zero_pose_detector() const { return zero_pose_; }
+  /// 9d and auto: the constraint's check of the magnetometers' relative heading.
+  const HeadingMonitor& heading_monitor() const { return heading_monitor_; }
 
  private:
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
@@ -93,6 +98,10 @@ class BasicElbowTracker {
   bool heading_resolved_ = false;    ///< auto mode has seen its first valid sample
   HeadingMode heading_in_effect_ = HeadingMode::mag_9d;
   AxisEstimator& estimator() { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
+  HeadingMonitor heading_monitor_;   ///< 9d/auto: constraint vs magnetometer heading
+  OrientationFilter<double> reference_upper_;  ///< auto: 6D filter, the monitor's gyro reference
+  OrientationFilter<double> reference_fore_;
+  bool axes_held_ = false;           ///< auto, field disturbed: estimator paused, output axes frozen
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;
   TrackerSummary summary_;

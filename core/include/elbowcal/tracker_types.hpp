@@ -5,6 +5,7 @@
 
 #include <cstdint>
 
+#include "elbowcal/heading_monitor.hpp"
 #include "elbowcal/types.hpp"
 
 namespace elbowcal {
@@ -27,6 +28,7 @@ enum class HoldReason : uint8_t {
   degenerate_axes,  ///< a x R b near zero
   bad_sample,       ///< NaN/Inf input skipped
   step_rejected,    ///< the step did not lower the cost; kept the last good estimate
+  field_disturbed,  ///< auto: the magnetometer heading is disturbed; axes kept, window paused
 };
 const char* to_string(HoldReason r);
 
@@ -41,9 +43,14 @@ struct TrackerOutput {
   Vec3 flexion_axis_upper = Vec3::UnitX();  ///< unit flexion axis in IMU1 (upper arm) frame
   Vec3 pronation_axis_fore = Vec3::UnitX(); ///< unit pronation axis in IMU2 (forearm) frame
   double quality = 0.0;              ///< 0..1, confidence in the axes and the 2-DoF fit
-  bool heading_valid = false;        ///< heading_offset_deg is an estimate (not in mag_9d mode)
-  double heading_offset_deg = 0.0;   ///< delta: heading of IMU2's filter frame relative to IMU1's [deg]
+  bool heading_valid = false;        ///< heading_offset_deg is an estimate (every mode once started)
+  /// delta: heading of IMU2's filter frame relative to IMU1's [deg]. 6d: the estimator's delta,
+  /// applied; 9d and auto: the constraint's disagreement with the magnetometers (HeadingMonitor),
+  /// applied only while heading_source is constraint (auto).
+  double heading_offset_deg = 0.0;
   double heading_rating = 0.0;       ///< 0..1, observability of delta now (0: held)
+  /// Where R(1<-2)'s heading comes from on this tick: 6d always constraint, 9d always magnetometer.
+  HeadingSource heading_source = HeadingSource::magnetometer;
   HoldReason hold = HoldReason::none;
 };
 
@@ -51,14 +58,18 @@ struct TrackerOutput {
 enum class HeadingMode : uint8_t {
   mag_9d,     ///< filters use their magnetometers; delta = 0 (trust the field)
   imu_6d,     ///< magnetometers ignored; delta estimated from the joint constraint
-  automatic,  ///< default: 9d when the first sample carries magnetometers, else 6d
+  /// default. Without magnetometers (first sample): 6d. With them: 9d filters, and a HeadingMonitor
+  /// hands R(1<-2)'s heading to the constraint while the two disagree (a local disturbance).
+  automatic,
 };
 const char* to_string(HeadingMode m);
 
 struct TrackerParams {
   double sample_rate_hz = 100.0;     ///< tick rate [Hz], default 100
   ArmSide side = ArmSide::right;     ///< selects the pronation sign convention, default right
-  HeadingMode heading = HeadingMode::automatic;  ///< default auto: 9d with magnetometers, else 6d
+  HeadingMode heading = HeadingMode::automatic;  ///< default auto (see HeadingMode)
+  /// auto with magnetometers: the monitor's tuning (its sample_rate_hz is set from sample_rate_hz).
+  HeadingMonitorParams heading_monitor{};
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
   double flexion_sign_min_mean_deg = 5.0;

@@ -33,7 +33,7 @@ bool append_shortest(std::string& out, double value) {
 
 OutputCsvWriter::OutputCsvWriter(std::FILE* out, OutputFormat format, const OutputPrecision& precision)
     : out_(out), format_(format), precision_(precision) {
-  // A row is at most 15 fields of at most 64 characters: formatting never reallocates.
+  // A row is at most 16 fields of at most 64 characters: formatting never reallocates.
   buffer_.reserve(kOutputColumns.size() * 72 + 64);
 }
 
@@ -114,6 +114,7 @@ std::string_view OutputCsvWriter::format(const OutputRecord& record) {
   } else {
     number(record.heading_rating_valid, record.heading_rating, precision_.quality_decimals);
   }
+  text(to_string(o.heading_source));
   if (json) buffer_ += '}';
   buffer_ += '\n';
   return buffer_;

@@ -19,10 +19,11 @@
 namespace elbowcal::recording {
 
 /// Output columns, in order.
-constexpr std::array<const char*, 15> kOutputColumns = {
-    "t",       "flexion_deg", "pronation_deg", "carrying_deg", "axis1_x",
-    "axis1_y", "axis1_z",     "axis2_x",       "axis2_y",      "axis2_z",
+constexpr std::array<const char*, 16> kOutputColumns = {
+    "t",       "flexion_deg", "pronation_deg", "carrying_deg",       "axis1_x",
+    "axis1_y", "axis1_z",     "axis2_x",       "axis2_y",            "axis2_z",
     "state",   "quality",     "hold",          "heading_offset_deg", "heading_rating",
+    "heading_source",
 };
 
 /// Decimals of each number kind (fixed notation). `t` is written in the shortest form that reads
