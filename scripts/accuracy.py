@@ -25,6 +25,8 @@ SCENARIOS = {
     "6d-180s": ("6D (no magnetometer), 180 s", ["--duration", "180", "--no-mag"], ["--heading", "6d"]),
     "9d-disturbed": ("9D, 40 s, 40 deg field disturbance of 8 s at the forearm from 15 s",
                      ["--duration", "40", "--mag-disturbance", "fore:15:8:40"], []),
+    "9d-disturbed-magonly": ("the same, replayed with --heading 9d (magnetometers always trusted)",
+                             ["--duration", "40", "--mag-disturbance", "fore:15:8:40"], ["--heading", "9d"]),
 }
 
 
