@@ -1,9 +1,12 @@
 // One full tracker tick (2 orientation-filter updates, one axis-estimator step on the window, the
-// zero-pose detector and the angle decomposition) for window lengths M in {100, 250, 500, 1000}.
+// zero-pose detector and the angle decomposition) for window lengths M in {100, 250, 500, 1000},
+// in 9D (simulated magnetometers, delta fixed) and 6D (no magnetometer columns: auto resolves to
+// 6d and the estimator also fits the heading offset delta).
 //
 //   build/host-release/benchmarks/bench_tick                      Google Benchmark, ns per tick
+//                                                                 (BM_Tick<M> 9D, BM_Tick6D<M> 6D)
 //   valgrind --tool=callgrind --instr-atstart=no build/host-release/benchmarks/bench_tick
-//     --callgrind 500 2000                                          instructions per tick (M=500)
+//     --callgrind 500 2000 [6d]                                     instructions per tick (M=500)
 // scripts/callgrind_tick.sh wraps the second form. Figures: docs/performance.md.
 #include <benchmark/benchmark.h>
 #include <valgrind/callgrind.h>
@@ -21,26 +24,31 @@ namespace {
 
 using namespace elbowcal;
 
-/// 60 s of simulated 9D motion (seed 7), made once; the benchmark loops over it after a warm-up.
-const std::vector<PairedSample>& recording() {
-  static const std::vector<PairedSample> samples = [] {
-    sim::SimParams params;
-    params.seed = 7;
-    params.duration_s = 60.0;
-    sim::ArmSimulator simulator(params);
-    std::vector<PairedSample> out;
-    sim::SimSample s;
-    while (simulator.next(s)) out.push_back(s.imu);
-    return out;
-  }();
-  return samples;
+/// 60 s of simulated motion (seed 7), made once per mode; the benchmark loops over it after a
+/// warm-up. 6D: the samples carry no magnetometer data.
+std::vector<PairedSample> make_recording(bool mag) {
+  sim::SimParams params;
+  params.seed = 7;
+  params.duration_s = 60.0;
+  params.mag_enabled = mag;
+  sim::ArmSimulator simulator(params);
+  std::vector<PairedSample> out;
+  sim::SimSample s;
+  while (simulator.next(s)) out.push_back(s.imu);
+  return out;
+}
+
+const std::vector<PairedSample>& recording(bool six_d) {
+  static const std::vector<PairedSample> samples_9d = make_recording(true);
+  static const std::vector<PairedSample> samples_6d = make_recording(false);
+  return six_d ? samples_6d : samples_9d;
 }
 
 constexpr std::size_t kWarmupTicks = 1500;  // zero pose taken, axes converged, tracking
 
-template <int kWindow>
+template <int kWindow, bool kSixD = false>
 void BM_Tick(benchmark::State& state) {
-  const auto& samples = recording();
+  const auto& samples = recording(kSixD);
   auto tracker = std::make_unique<BasicElbowTracker<kWindow>>();
   for (std::size_t i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
   std::size_t i = kWarmupTicks;
@@ -54,11 +62,19 @@ BENCHMARK(BM_Tick<100>);
 BENCHMARK(BM_Tick<250>);
 BENCHMARK(BM_Tick<500>);
 BENCHMARK(BM_Tick<1000>);
+template <int kWindow>
+void BM_Tick6D(benchmark::State& state) {
+  BM_Tick<kWindow, true>(state);
+}
+BENCHMARK(BM_Tick6D<100>);
+BENCHMARK(BM_Tick6D<250>);
+BENCHMARK(BM_Tick6D<500>);
+BENCHMARK(BM_Tick6D<1000>);
 
 /// Runs `ticks` ticks with callgrind instrumentation on, after the warm-up with it off.
 template <int kWindow>
-int callgrind_run(std::size_t ticks) {
-  const auto& samples = recording();
+int callgrind_run(std::size_t ticks, bool six_d) {
+  const auto& samples = recording(six_d);
   auto tracker = std::make_unique<BasicElbowTracker<kWindow>>();
   for (std::size_t i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
   std::size_t i = kWarmupTicks;
@@ -69,21 +85,27 @@ int callgrind_run(std::size_t ticks) {
     if (++i == samples.size()) i = kWarmupTicks;
   }
   CALLGRIND_STOP_INSTRUMENTATION;
-  std::printf("callgrind: %zu ticks at M=%d (checksum %.3f)\n", ticks, kWindow, sink);
+  std::printf("callgrind: %zu ticks at M=%d, %s, state %s (checksum %.3f)\n", ticks, kWindow,
+              to_string(tracker->heading_in_effect()), to_string(tracker->tick(samples[i]).state), sink);
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc == 4 && std::strcmp(argv[1], "--callgrind") == 0) {
+  if ((argc == 4 || argc == 5) && std::strcmp(argv[1], "--callgrind") == 0) {
     const int window = std::atoi(argv[2]);
     const auto ticks = static_cast<std::size_t>(std::atol(argv[3]));
+    const bool six_d = argc == 5 && std::strcmp(argv[4], "6d") == 0;
+    if (argc == 5 && !six_d && std::strcmp(argv[4], "9d") != 0) {
+      std::fprintf(stderr, "bench_tick: --callgrind M N [6d|9d]\n");
+      return 2;
+    }
     switch (window) {
-      case 100: return callgrind_run<100>(ticks);
-      case 250: return callgrind_run<250>(ticks);
-      case 500: return callgrind_run<500>(ticks);
-      case 1000: return callgrind_run<1000>(ticks);
+      case 100: return callgrind_run<100>(ticks, six_d);
+      case 250: return callgrind_run<250>(ticks, six_d);
+      case 500: return callgrind_run<500>(ticks, six_d);
+      case 1000: return callgrind_run<1000>(ticks, six_d);
       default: std::fprintf(stderr, "bench_tick: --callgrind M must be 100, 250, 500 or 1000\n"); return 2;
     }
   }
