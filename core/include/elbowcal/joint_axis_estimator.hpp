@@ -168,6 +168,8 @@ inline F4 load4(const float* p) {
   __builtin_memcpy(&v, p, sizeof v);
   return v;
 }
+/// load4 from a 16-byte aligned address (lets SSE fold the load into an arithmetic operand).
+inline F4 load4_aligned(const float* p) { return load4(static_cast<const float*>(__builtin_assume_aligned(p, 16))); }
 
 /// Quantisation of rates for the exact (integer) excitation sums: 2^-14 rad/s per count.
 constexpr double kRateCountsPerRadS = 16384.0;
@@ -452,6 +454,7 @@ class JointAxisEstimator {
  private:
   static constexpr int kLanes = 4;
   static constexpr int kBlock = 8;  // lane iterations per float block sum
+  static constexpr int kHeadingBlock = 32;  // the same for pass_heading (128 samples: 4 blocks at M = 500)
   static constexpr int kPadded = (kWindow + kLanes - 1) / kLanes * kLanes;
   using Tangent = Eigen::Matrix<double, 3, 2>;
   using Rates = std::array<int32_t, 3>;
@@ -830,9 +833,11 @@ class JointAxisEstimator {
   }
 
   // Heading mode: one pass with 5 parameters (a1, a2, b1, b2, delta) in earth coordinates.
-  // A_i = R1 [a t1 t2], B_i = Rz(delta) R2 [b c1 c2], W = -R1 w1 + Rz R2 w2 (IMU1's earth frame);
-  // N = W . (A0 x B0), s = A0 . B0, and d/d delta of Rz X is z x Rz X. Same float lanes, weights
-  // and sums as pass().
+  // A0 = R1 a, B0 = Rz(delta) R2 b, W = -R1 w1 + Rz R2 w2 (IMU1's earth frame); N = W . (A0 x B0),
+  // s = A0 . B0, and d/d delta of Rz X is z x Rz X. The tangent derivatives are not formed one by
+  // one: dN + c ds along R1 t is t . R1^T (B0 x W + c B0), along Rz R2 t it is
+  // t . R2^T Rz^T (W x A0 + c A0) (c = N s w, the coupling), so only A0 and B0 are mapped per sample
+  // (docs/axis-estimator.md). Same float lanes, weights and sums as pass().
   axis_detail::PassSums pass_heading(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
                                      const Eigen::Vector2d& heading) const {
     using axis_detail::F4;
@@ -852,65 +857,62 @@ class JointAxisEstimator {
     constexpr int kSums = 21;
     std::array<double, kSums> acc{};
     int64_t degenerate_total = 0;
-    for (int k0 = 0; k0 < kPadded; k0 += kBlock * kLanes) {
+    for (int k0 = 0; k0 < kPadded; k0 += kHeadingBlock * kLanes) {
       std::array<F4, kSums> blk;
       for (auto& x : blk) x = zero;
       I4 degenerate_count = {0, 0, 0, 0};
-      const int k_end = std::min(k0 + kBlock * kLanes, kPadded);
+      const int k_end = std::min(k0 + kHeadingBlock * kLanes, kPadded);
       for (int k = k0; k < k_end; k += kLanes) {
-        const auto load = [&](int c) { return axis_detail::load4(&columns_[c][k]); };
-        F4 A0[3], A1[3], A2[3], B0[3], B1[3], B2[3];
-        for (int i = 0; i < 3; ++i) {
-          const F4 x = load(3 * i), y = load(3 * i + 1), z = load(3 * i + 2);
-          A0[i] = x * a0 + y * a1 + z * a2;
-          A1[i] = x * p0 + y * p1 + z * p2;
-          A2[i] = x * q0 + y * q1 + z * q2;
-          const F4 u = load(9 + 3 * i), v = load(10 + 3 * i), w = load(11 + 3 * i);
-          B0[i] = u * b0 + v * b1 + w * b2;
-          B1[i] = u * c0 + v * c1 + w * c2;
-          B2[i] = u * e0 + v * e1 + w * e2;
-        }
-        const auto turn = [&](F4* v) {  // v <- Rz(delta) v
-          const F4 x = v[0] * cd - v[1] * sd;
-          v[1] = v[0] * sd + v[1] * cd;
-          v[0] = x;
-        };
-        turn(B0);
-        turn(B1);
-        turn(B2);
-        F4 W2[3] = {load(21), load(22), load(23)};
-        turn(W2);
-        const F4 om0 = W2[0] - load(18), om1 = W2[1] - load(19), om2 = W2[2] - load(20);
-        // cr = A0 x B0, pv = W x A0, qv = B0 x W
-        const F4 cr0 = A0[1] * B0[2] - A0[2] * B0[1];
-        const F4 cr1 = A0[2] * B0[0] - A0[0] * B0[2];
-        const F4 cr2 = A0[0] * B0[1] - A0[1] * B0[0];
-        const F4 pv0 = om1 * A0[2] - om2 * A0[1];
-        const F4 pv1 = om2 * A0[0] - om0 * A0[2];
-        const F4 pv2 = om0 * A0[1] - om1 * A0[0];
-        const F4 qv0 = B0[1] * om2 - B0[2] * om1;
-        const F4 qv1 = B0[2] * om0 - B0[0] * om2;
-        const F4 qv2 = B0[0] * om1 - B0[1] * om0;
-        const F4 num = om0 * cr0 + om1 * cr1 + om2 * cr2;
-        const F4 s = A0[0] * B0[0] + A0[1] * B0[1] + A0[2] * B0[2];
-        const F4 dn0 = A1[0] * qv0 + A1[1] * qv1 + A1[2] * qv2;
-        const F4 dn1 = A2[0] * qv0 + A2[1] * qv1 + A2[2] * qv2;
-        const F4 dn2 = B1[0] * pv0 + B1[1] * pv1 + B1[2] * pv2;
-        const F4 dn3 = B2[0] * pv0 + B2[1] * pv1 + B2[2] * pv2;
-        // d/d delta: dW2 = (-W2y, W2x, 0), dB0 = (-B0y, B0x, 0)
-        const F4 dn4 = W2[0] * cr1 - W2[1] * cr0 + B0[0] * pv1 - B0[1] * pv0;
-        const F4 ds0 = A1[0] * B0[0] + A1[1] * B0[1] + A1[2] * B0[2];
-        const F4 ds1 = A2[0] * B0[0] + A2[1] * B0[1] + A2[2] * B0[2];
-        const F4 ds2 = A0[0] * B1[0] + A0[1] * B1[1] + A0[2] * B1[2];
-        const F4 ds3 = A0[0] * B2[0] + A0[1] * B2[1] + A0[2] * B2[2];
-        const F4 ds4 = A0[1] * B0[0] - A0[0] * B0[1];
+        // Aligned: columns_ is 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
+        const auto load = [&](int c) { return axis_detail::load4_aligned(&columns_[c][k]); };
+        // A0 = R1 a; B0 = Rz R2 b; W = Rz W2 - W1.
+        const F4 ax = load(0) * a0 + load(1) * a1 + load(2) * a2;
+        const F4 ay = load(3) * a0 + load(4) * a1 + load(5) * a2;
+        const F4 az = load(6) * a0 + load(7) * a1 + load(8) * a2;
+        const F4 bx2 = load(9) * b0 + load(10) * b1 + load(11) * b2;
+        const F4 by2 = load(12) * b0 + load(13) * b1 + load(14) * b2;
+        const F4 bz = load(15) * b0 + load(16) * b1 + load(17) * b2;
+        const F4 bx = bx2 * cd - by2 * sd;
+        const F4 by = bx2 * sd + by2 * cd;
+        const F4 w2x = load(21), w2y = load(22);
+        const F4 vx = w2x * cd - w2y * sd;  // Rz W2
+        const F4 vy = w2x * sd + w2y * cd;
+        const F4 wx = vx - load(18), wy = vy - load(19), wz = load(23) - load(20);
+        // cr = A0 x B0, N = W . cr, s = A0 . B0
+        const F4 cr0 = ay * bz - az * by;
+        const F4 cr1 = az * bx - ax * bz;
+        const F4 cr2 = ax * by - ay * bx;
+        const F4 num = wx * cr0 + wy * cr1 + wz * cr2;
+        const F4 s = ax * bx + ay * by + az * bz;
         const F4 d2 = one - s * s;
         const I4 degenerate = d2 < eps;
         const F4 wgt = one / (degenerate ? eps : d2);
         const F4 nw = num * wgt;
         const F4 coupling = degenerate ? zero : nw * s;
-        const F4 g[5] = {dn0 + coupling * ds0, dn1 + coupling * ds1, dn2 + coupling * ds2, dn3 + coupling * ds3,
-                         dn4 + coupling * ds4};
+        // ua = B0 x W + c B0 (flexion side), ub = W x A0 + c A0 (pronation side)
+        const F4 uax = by * wz - bz * wy + coupling * bx;
+        const F4 uay = bz * wx - bx * wz + coupling * by;
+        const F4 uaz = bx * wy - by * wx + coupling * bz;
+        const F4 ubx = wy * az - wz * ay + coupling * ax;
+        const F4 uby = wz * ax - wx * az + coupling * ay;
+        const F4 ubz = wx * ay - wy * ax + coupling * az;
+        // delta: z . (Rz W2 x cr) + z . (B0 x ub)
+        const F4 g4 = vx * cr1 - vy * cr0 + bx * uby - by * ubx;
+        // R1^T ua, then the flexion tangents
+        const F4 va0 = load(0) * uax + load(3) * uay + load(6) * uaz;
+        const F4 va1 = load(1) * uax + load(4) * uay + load(7) * uaz;
+        const F4 va2 = load(2) * uax + load(5) * uay + load(8) * uaz;
+        const F4 g0 = va0 * p0 + va1 * p1 + va2 * p2;
+        const F4 g1 = va0 * q0 + va1 * q1 + va2 * q2;
+        // R2^T Rz^T ub, then the pronation tangents
+        const F4 rbx = ubx * cd + uby * sd;
+        const F4 rby = uby * cd - ubx * sd;
+        const F4 vb0 = load(9) * rbx + load(12) * rby + load(15) * ubz;
+        const F4 vb1 = load(10) * rbx + load(13) * rby + load(16) * ubz;
+        const F4 vb2 = load(11) * rbx + load(14) * rby + load(17) * ubz;
+        const F4 g2 = vb0 * c0 + vb1 * c1 + vb2 * c2;
+        const F4 g3 = vb0 * e0 + vb1 * e1 + vb2 * e2;
+        const F4 g[5] = {g0, g1, g2, g3, g4};
         degenerate_count -= degenerate;
         blk[0] += nw * num;
         int idx = 6;
