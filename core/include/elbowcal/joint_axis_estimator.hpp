@@ -837,7 +837,8 @@ class JointAxisEstimator {
   // s = A0 . B0, and d/d delta of Rz X is z x Rz X. The tangent derivatives are not formed one by
   // one: dN + c ds along R1 t is t . R1^T (B0 x W + c B0), along Rz R2 t it is
   // t . R2^T Rz^T (W x A0 + c A0) (c = N s w, the coupling), so only A0 and B0 are mapped per sample
-  // (docs/axis-estimator.md). Same float lanes, weights and sums as pass().
+  // (docs/axis-estimator.md). Same float lanes and weights as pass(); float block sums over 128
+  // samples (kHeadingBlock), then double in a fixed order.
   axis_detail::PassSums pass_heading(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
                                      const Eigen::Vector2d& heading) const {
     using axis_detail::F4;
@@ -857,69 +858,95 @@ class JointAxisEstimator {
     constexpr int kSums = 21;
     std::array<double, kSums> acc{};
     int64_t degenerate_total = 0;
+    // Two loops per chunk of kChunk vectors: the first maps A0, B0, W and computes the weights and
+    // ua, Rz^T ub, g4 into scratch; the second maps them back and accumulates. Same arithmetic as
+    // one loop, but each loop body is short enough for the out-of-order window to overlap several
+    // iterations of its long dependency chain (one fused loop was latency-bound: 5.4 vs 4.5 us).
+    constexpr int kChunk = 8;
+    F4 scratch[kChunk][10];  // per vector: ua (3), Rz^T ub (3), g4, N w, w, e^2
     for (int k0 = 0; k0 < kPadded; k0 += kHeadingBlock * kLanes) {
       std::array<F4, kSums> blk;
       for (auto& x : blk) x = zero;
       I4 degenerate_count = {0, 0, 0, 0};
       const int k_end = std::min(k0 + kHeadingBlock * kLanes, kPadded);
-      for (int k = k0; k < k_end; k += kLanes) {
-        // Aligned: columns_ is 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
-        const auto load = [&](int c) { return axis_detail::load4_aligned(&columns_[c][k]); };
-        // A0 = R1 a; B0 = Rz R2 b; W = Rz W2 - W1.
-        const F4 ax = load(0) * a0 + load(1) * a1 + load(2) * a2;
-        const F4 ay = load(3) * a0 + load(4) * a1 + load(5) * a2;
-        const F4 az = load(6) * a0 + load(7) * a1 + load(8) * a2;
-        const F4 bx2 = load(9) * b0 + load(10) * b1 + load(11) * b2;
-        const F4 by2 = load(12) * b0 + load(13) * b1 + load(14) * b2;
-        const F4 bz = load(15) * b0 + load(16) * b1 + load(17) * b2;
-        const F4 bx = bx2 * cd - by2 * sd;
-        const F4 by = bx2 * sd + by2 * cd;
-        const F4 w2x = load(21), w2y = load(22);
-        const F4 vx = w2x * cd - w2y * sd;  // Rz W2
-        const F4 vy = w2x * sd + w2y * cd;
-        const F4 wx = vx - load(18), wy = vy - load(19), wz = load(23) - load(20);
-        // cr = A0 x B0, N = W . cr, s = A0 . B0
-        const F4 cr0 = ay * bz - az * by;
-        const F4 cr1 = az * bx - ax * bz;
-        const F4 cr2 = ax * by - ay * bx;
-        const F4 num = wx * cr0 + wy * cr1 + wz * cr2;
-        const F4 s = ax * bx + ay * by + az * bz;
-        const F4 d2 = one - s * s;
-        const I4 degenerate = d2 < eps;
-        const F4 wgt = one / (degenerate ? eps : d2);
-        const F4 nw = num * wgt;
-        const F4 coupling = degenerate ? zero : nw * s;
-        // ua = B0 x W + c B0 (flexion side), ub = W x A0 + c A0 (pronation side)
-        const F4 uax = by * wz - bz * wy + coupling * bx;
-        const F4 uay = bz * wx - bx * wz + coupling * by;
-        const F4 uaz = bx * wy - by * wx + coupling * bz;
-        const F4 ubx = wy * az - wz * ay + coupling * ax;
-        const F4 uby = wz * ax - wx * az + coupling * ay;
-        const F4 ubz = wx * ay - wy * ax + coupling * az;
-        // delta: z . (Rz W2 x cr) + z . (B0 x ub)
-        const F4 g4 = vx * cr1 - vy * cr0 + bx * uby - by * ubx;
-        // R1^T ua, then the flexion tangents
-        const F4 va0 = load(0) * uax + load(3) * uay + load(6) * uaz;
-        const F4 va1 = load(1) * uax + load(4) * uay + load(7) * uaz;
-        const F4 va2 = load(2) * uax + load(5) * uay + load(8) * uaz;
-        const F4 g0 = va0 * p0 + va1 * p1 + va2 * p2;
-        const F4 g1 = va0 * q0 + va1 * q1 + va2 * q2;
-        // R2^T Rz^T ub, then the pronation tangents
-        const F4 rbx = ubx * cd + uby * sd;
-        const F4 rby = uby * cd - ubx * sd;
-        const F4 vb0 = load(9) * rbx + load(12) * rby + load(15) * ubz;
-        const F4 vb1 = load(10) * rbx + load(13) * rby + load(16) * ubz;
-        const F4 vb2 = load(11) * rbx + load(14) * rby + load(17) * ubz;
-        const F4 g2 = vb0 * c0 + vb1 * c1 + vb2 * c2;
-        const F4 g3 = vb0 * e0 + vb1 * e1 + vb2 * e2;
-        const F4 g[5] = {g0, g1, g2, g3, g4};
-        degenerate_count -= degenerate;
-        blk[0] += nw * num;
-        int idx = 6;
-        for (int i = 0; i < 5; ++i) {
-          blk[1 + i] += nw * g[i];
-          const F4 wg = wgt * g[i];
-          for (int j = i; j < 5; ++j) blk[idx++] += wg * g[j];
+      for (int c0k = k0; c0k < k_end; c0k += kChunk * kLanes) {
+        const int c_end = std::min(c0k + kChunk * kLanes, k_end);
+        for (int k = c0k; k < c_end; k += kLanes) {
+          // Aligned: columns_ is 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
+          const auto load = [&](int c) { return axis_detail::load4_aligned(&columns_[c][k]); };
+          // A0 = R1 a; B0 = Rz R2 b; W = Rz W2 - W1.
+          const F4 ax = load(0) * a0 + load(1) * a1 + load(2) * a2;
+          const F4 ay = load(3) * a0 + load(4) * a1 + load(5) * a2;
+          const F4 az = load(6) * a0 + load(7) * a1 + load(8) * a2;
+          const F4 bx2 = load(9) * b0 + load(10) * b1 + load(11) * b2;
+          const F4 by2 = load(12) * b0 + load(13) * b1 + load(14) * b2;
+          const F4 bz = load(15) * b0 + load(16) * b1 + load(17) * b2;
+          const F4 bx = bx2 * cd - by2 * sd;
+          const F4 by = bx2 * sd + by2 * cd;
+          const F4 w2x = load(21), w2y = load(22);
+          const F4 vx = w2x * cd - w2y * sd;  // Rz W2
+          const F4 vy = w2x * sd + w2y * cd;
+          const F4 wx = vx - load(18), wy = vy - load(19), wz = load(23) - load(20);
+          // cr = A0 x B0, N = W . cr, s = A0 . B0
+          const F4 cr0 = ay * bz - az * by;
+          const F4 cr1 = az * bx - ax * bz;
+          const F4 cr2 = ax * by - ay * bx;
+          const F4 num = wx * cr0 + wy * cr1 + wz * cr2;
+          const F4 s = ax * bx + ay * by + az * bz;
+          const F4 d2 = one - s * s;
+          const I4 degenerate = d2 < eps;
+          const F4 wgt = one / (degenerate ? eps : d2);
+          const F4 nw = num * wgt;
+          const F4 coupling = degenerate ? zero : nw * s;
+          // ua = B0 x W + c B0 (flexion side), ub = W x A0 + c A0 (pronation side)
+          const F4 uax = by * wz - bz * wy + coupling * bx;
+          const F4 uay = bz * wx - bx * wz + coupling * by;
+          const F4 uaz = bx * wy - by * wx + coupling * bz;
+          const F4 ubx = wy * az - wz * ay + coupling * ax;
+          const F4 uby = wz * ax - wx * az + coupling * ay;
+          const F4 ubz = wx * ay - wy * ax + coupling * az;
+          // delta: z . (Rz W2 x cr) + z . (B0 x ub)
+          const F4 g4 = vx * cr1 - vy * cr0 + bx * uby - by * ubx;
+          const F4 rbx = ubx * cd + uby * sd;
+          const F4 rby = uby * cd - ubx * sd;
+          degenerate_count -= degenerate;
+          F4* st = scratch[(k - c0k) / kLanes];
+          st[0] = uax;
+          st[1] = uay;
+          st[2] = uaz;
+          st[3] = rbx;
+          st[4] = rby;
+          st[5] = ubz;
+          st[6] = g4;
+          st[7] = nw;
+          st[8] = wgt;
+          st[9] = nw * num;
+        }
+        for (int k = c0k; k < c_end; k += kLanes) {
+          const auto load = [&](int c) { return axis_detail::load4_aligned(&columns_[c][k]); };
+          const F4* st = scratch[(k - c0k) / kLanes];
+          const F4 uax = st[0], uay = st[1], uaz = st[2], rbx = st[3], rby = st[4], ubz = st[5];
+          const F4 g4 = st[6], nw = st[7], wgt = st[8];
+          // R1^T ua, then the flexion tangents
+          const F4 va0 = load(0) * uax + load(3) * uay + load(6) * uaz;
+          const F4 va1 = load(1) * uax + load(4) * uay + load(7) * uaz;
+          const F4 va2 = load(2) * uax + load(5) * uay + load(8) * uaz;
+          const F4 g0 = va0 * p0 + va1 * p1 + va2 * p2;
+          const F4 g1 = va0 * q0 + va1 * q1 + va2 * q2;
+          // R2^T Rz^T ub, then the pronation tangents
+          const F4 vb0 = load(9) * rbx + load(12) * rby + load(15) * ubz;
+          const F4 vb1 = load(10) * rbx + load(13) * rby + load(16) * ubz;
+          const F4 vb2 = load(11) * rbx + load(14) * rby + load(17) * ubz;
+          const F4 g2 = vb0 * c0 + vb1 * c1 + vb2 * c2;
+          const F4 g3 = vb0 * e0 + vb1 * e1 + vb2 * e2;
+          const F4 g[5] = {g0, g1, g2, g3, g4};
+          blk[0] += st[9];
+          int idx = 6;
+          for (int i = 0; i < 5; ++i) {
+            blk[1 + i] += nw * g[i];
+            const F4 wg = wgt * g[i];
+            for (int j = i; j < 5; ++j) blk[idx++] += wg * g[j];
+          }
         }
       }
       for (int i = 0; i < kSums; ++i) {
