@@ -1051,7 +1051,8 @@ class JointAxisEstimator {
     }
     const Eigen::LLT<Mat5> llt(m);
     if (llt.info() != Eigen::Success) return false;
-    inv = llt.solve(Mat5::Identity());
+    // Column by column: solve(Identity) takes Eigen's general matrix path (~7 k instructions).
+    for (int c = 0; c < 5; ++c) inv.col(c) = llt.solve(Vec5::Unit(c));
     return inv.allFinite();
   }
 
