@@ -50,10 +50,25 @@ struct JointAxisEstimatorParams {
   /// pass with this time constant [s]; default 1.0. (The window estimate itself lags a drift by
   /// about half the window.)
   double heading_time_constant_s = 1.0;
+  /// Heading only: the published offset snaps to the window estimate when they differ by more than
+  /// this [deg]; default 20. A drift never moves the window estimate that far in one step, a
+  /// resolved start-up ambiguity or a restart does (the filter would otherwise lag it by seconds).
+  double heading_snap_deg = 20.0;
   double sample_rate_hz = 100.0;  ///< tick rate, for the time constant [Hz]; default 100
   /// Heading only: information rate of delta, 1 / sqrt(n (J^T J)^-1_dd), below which delta is held
   /// (axes near vertical, heading unobservable) [rad/s per rad]; default 0.15.
   double min_heading_information_rad_s = 0.15;
+  /// Heading only: once converged, the axes (constant in their sensors) get a prior worth this many
+  /// windows of the information they had at convergence [windows]; default 3, 0 disables. Without
+  /// it a window whose motion leaves delta only weakly observable lets delta and the flexion axis
+  /// trade off (both wrong by several degrees); with it that window determines delta given the axes.
+  double axis_prior_windows = 3.0;
+  /// Heading only: the prior's mean follows the accepted axes through a low pass on the sphere with
+  /// this time constant [s]; default 30.
+  double axis_prior_time_constant_s = 30.0;
+  /// Heading only: the prior joins the system after this long of updating steps since convergence
+  /// (its mean meanwhile is the running mean of the axes) [s]; default 5 (one window at M = 500).
+  double axis_prior_delay_s = 5.0;
   /// Heading only: starting offsets per axis pair, spread evenly over the circle (2: 0 and pi,
   /// resolving the ambiguity at start-up) [1..2]; default 2.
   int num_heading_starts = 2;
@@ -185,7 +200,18 @@ class JointAxisEstimator {
   static constexpr int kWindowSamples = kWindow;
   static constexpr int kMaxStarts = 18;  // 9 axis pairs x 2 heading starts
 
-  explicit JointAxisEstimator(const Params& params = {}) : params_(sanitised(params)) { reset(); }
+  explicit JointAxisEstimator(const Params& params = {})
+      : params_(sanitised(params)) {
+    // A plain cosine series (the threshold must be the same bits on every host; |x| <= pi).
+    const double x = params_.heading_snap_deg * kRadPerDeg;
+    double term = 1.0;
+    snap_cos_ = 1.0;
+    for (int k = 1; k <= 12; ++k) {
+      term *= -x * x / static_cast<double>((2 * k - 1) * (2 * k));
+      snap_cos_ += term;
+    }
+    reset();
+  }
 
   /// Forget the window and the estimate; the next motion starts a new multi-start search.
   void reset() {
@@ -323,18 +349,24 @@ class JointAxisEstimator {
       return hold(report, HoldReason::degenerate_axes);
     }
     state_.degenerate_ticks = 0;
-    information_rates(sums.gauss_newton, n);
+    // Heading mode, once converged: the axis prior joins the system (not the window cost h.cost,
+    // which push() keeps current); the axes' information gates use the window alone.
+    axis_detail::PassSums system = sums;
+    const bool prior = add_axis_prior(system, eval_a, ta, eval_b, tb);
+    information_rates(sums.gauss_newton, system.gauss_newton, n);
     const bool informed = !state_.converged || information_sufficient();
 
     HoldReason reason = HoldReason::none;
     double moved_rad = 0.0;
     if (candidate) {
-      if (!degenerate && informed && sums.cost <= accepted_cost) {
+      const double candidate_total = sums.cost + (prior ? axis_prior_cost(eval_a, eval_b) : 0.0);
+      const double accepted_total = accepted_cost + (prior ? axis_prior_cost(h.flexion, h.pronation) : 0.0);
+      if (!degenerate && informed && candidate_total <= accepted_total) {
         moved_rad = std::max(axis_detail::axis_sine(h.flexion, eval_a), axis_detail::axis_sine(h.pronation, eval_b));
         h.flexion = eval_a;
         h.pronation = eval_b;
         h.heading = eval_d;
-        store_system(h, sums, ta, tb);
+        store_system(h, system, ta, tb);
         h.lambda = std::max(h.lambda * params_.lm_lambda_down, params_.lm_lambda_min);
         report.updated = true;
       } else {
@@ -351,7 +383,7 @@ class JointAxisEstimator {
     } else {
       // Fresh linearisation at the accepted pair: the first one of a start counts as an update
       // (the estimate and its quality now exist), the one after a rejection does not.
-      store_system(h, sums, ta, tb);
+      store_system(h, system, ta, tb);
       if (!informed && !gd) {
         reason = HoldReason::low_excitation;
         h.relinearise = true;
@@ -503,6 +535,13 @@ class JointAxisEstimator {
     double heading_rating = 0.0;
     double information_reference_flexion = 0.0;
     double information_reference_pronation = 0.0;
+    bool prior_started = false;                // heading mode: prior mean tracked since convergence
+    bool prior_active = false;                 // heading mode: axis prior in the system
+    int prior_steps = 0;                       // updating steps since the mean started
+    Vec3 prior_flexion = Vec3::UnitX();        // prior mean (sign follows the estimate)
+    Vec3 prior_pronation = Vec3::UnitY();
+    double prior_weight_flexion = 0.0;         // prior precision per tangent direction [rad^2/s^2]
+    double prior_weight_pronation = 0.0;
     std::array<Hypothesis, kMaxStarts> hypotheses{};
     int num_hypotheses = 1;
     int round_robin = 0;
@@ -535,6 +574,7 @@ class JointAxisEstimator {
     if (p.num_starts * p.num_heading_starts > kMaxStarts) p.num_starts = kMaxStarts / p.num_heading_starts;
     if (!(p.sample_rate_hz > 0.0)) p.sample_rate_hz = 100.0;
     if (!(p.heading_time_constant_s >= 0.0)) p.heading_time_constant_s = 0.0;
+    if (!(p.heading_snap_deg > 0.0 && p.heading_snap_deg <= 180.0)) p.heading_snap_deg = 90.0;
     return p;
   }
 
@@ -580,6 +620,8 @@ class JointAxisEstimator {
   }
 
   void clear_convergence() {
+    state_.prior_started = false;
+    state_.prior_active = false;
     state_.converged = false;
     state_.converged_run = 0;
     state_.steps_since_search = 0;
@@ -1026,8 +1068,71 @@ class JointAxisEstimator {
     return inv.allFinite();
   }
 
+  // Axis prior (heading mode, after convergence): cost w_a |a - a_p|^2 + w_b |b - b_p|^2 with the
+  // prior's sign matched to the estimate; in the tangent coordinates its half gradient is
+  // w T^T (a - a_p) and its half Hessian w I. Returns false (sums unchanged) when inactive.
+  Vec3 signed_prior(const Vec3& prior, const Vec3& v) const { return prior.dot(v) < 0.0 ? Vec3(-prior) : prior; }
+  double axis_prior_cost(const Vec3& a, const Vec3& b) const {
+    return state_.prior_weight_flexion * (a - signed_prior(state_.prior_flexion, a)).squaredNorm() +
+           state_.prior_weight_pronation * (b - signed_prior(state_.prior_pronation, b)).squaredNorm();
+  }
+  bool add_axis_prior(axis_detail::PassSums& sums, const Vec3& a, const Tangent& ta, const Vec3& b,
+                      const Tangent& tb) const {
+    if (!state_.prior_active || !estimating_heading()) return false;
+    const Eigen::Vector2d ga = ta.transpose() * (a - signed_prior(state_.prior_flexion, a));
+    const Eigen::Vector2d gb = tb.transpose() * (b - signed_prior(state_.prior_pronation, b));
+    for (int i = 0; i < 2; ++i) {
+      sums.half_gradient[i] += state_.prior_weight_flexion * ga[i];
+      sums.half_gradient[2 + i] += state_.prior_weight_pronation * gb[i];
+      sums.gauss_newton(i, i) += state_.prior_weight_flexion;
+      sums.gauss_newton(2 + i, 2 + i) += state_.prior_weight_pronation;
+    }
+    return true;
+  }
+
+  // From convergence the prior's mean is the running mean of the accepted axes (a plain low pass
+  // once that is longer than axis_prior_time_constant_s); after axis_prior_delay_s of updating
+  // steps the prior joins the system, worth axis_prior_windows windows of the reference
+  // information. The delay keeps the first window's bias (delta and the flexion axis trade off
+  // while little motion has been seen) out of the prior.
+  void update_axis_prior(const Vec3& a, const Vec3& b) {
+    if (!estimating_heading() || !(params_.axis_prior_windows > 0.0)) return;
+    if (!state_.prior_started) {
+      state_.prior_started = true;
+      state_.prior_active = false;
+      state_.prior_steps = 0;
+      state_.prior_flexion = a;
+      state_.prior_pronation = b;
+      return;
+    }
+    ++state_.prior_steps;
+    const double dt = 1.0 / params_.sample_rate_hz;
+    const double low_pass = dt / (std::max(params_.axis_prior_time_constant_s, 0.0) + dt);
+    double beta = std::max(low_pass, 1.0 / static_cast<double>(state_.prior_steps + 1));
+    if (state_.prior_active) {
+      // The accepted axes are themselves pulled towards the prior (weight axis_prior_windows : 1),
+      // so the mean moves (1 + axis_prior_windows) times faster to follow the window estimates
+      // with axis_prior_time_constant_s.
+      beta = std::min(1.0, (1.0 + params_.axis_prior_windows) * low_pass);
+    }
+    const Vec3 pa = signed_prior(state_.prior_flexion, a);
+    const Vec3 pb = signed_prior(state_.prior_pronation, b);
+    state_.prior_flexion = safe_unit(pa + beta * (a - pa), pa);
+    state_.prior_pronation = safe_unit(pb + beta * (b - pb), pb);
+    if (!state_.prior_active && static_cast<double>(state_.prior_steps) * dt >= params_.axis_prior_delay_s) {
+      const double n = static_cast<double>(state_.count);
+      const double ia = state_.information_reference_flexion;
+      const double ib = state_.information_reference_pronation;
+      state_.prior_active = true;
+      state_.prior_weight_flexion = params_.axis_prior_windows * 2.0 * n * ia * ia;
+      state_.prior_weight_pronation = params_.axis_prior_windows * 2.0 * n * ib * ib;
+    }
+  }
+
   // Per-sample information (J^T J / n): the inverse block trace is the variance per unit sigma^2.
-  void information_rates(const Mat5& gn, double n) {
+  // The axes' rates come from the window alone (gn), delta's from the system with the axis prior
+  // (gn_prior): given well-known axes, delta needs only its own direction to be excited.
+  void information_rates(const Mat5& gn, const Mat5& gn_prior, double n) {
     state_.information_flexion_rad_s = 0.0;
     state_.information_pronation_rad_s = 0.0;
     state_.information_heading_rad_s = 0.0;
@@ -1037,7 +1142,10 @@ class JointAxisEstimator {
       const double tb = inv(2, 2) + inv(3, 3);
       if (ta > 0.0) state_.information_flexion_rad_s = std::sqrt(1.0 / (n * ta));
       if (tb > 0.0) state_.information_pronation_rad_s = std::sqrt(1.0 / (n * tb));
-      if (estimating_heading() && inv(4, 4) > 0.0) state_.information_heading_rad_s = std::sqrt(1.0 / (n * inv(4, 4)));
+    }
+    Mat5 inv_prior;
+    if (estimating_heading() && covariance_unit(gn_prior, inv_prior) && inv_prior(4, 4) > 0.0) {
+      state_.information_heading_rad_s = std::sqrt(1.0 / (n * inv_prior(4, 4)));
     }
     state_.heading_observable =
         estimating_heading() && state_.information_heading_rad_s >= params_.min_heading_information_rad_s;
@@ -1056,8 +1164,12 @@ class JointAxisEstimator {
   }
 
   // LM: (H + lambda diag'(H)) delta = -J^T e, diag' floored so an unexcited direction is still damped.
-  // The heading is held (its step forced to 0) unless estimated and observable.
-  bool heading_free() const { return estimating_heading() && state_.heading_observable; }
+  // The heading is held (its step forced to 0) unless estimated and observable, or not yet
+  // converged: during the search and until convergence there is no estimate to protect, and a
+  // heading held where it is weakly observable keeps a start in a wrong minimum (axes > 15 deg off).
+  bool heading_free() const {
+    return estimating_heading() && (state_.heading_observable || !state_.converged);
+  }
 
   void propose(Hypothesis& h) {
     const Mat5& hm = h.gauss_newton;
@@ -1174,6 +1286,7 @@ class JointAxisEstimator {
     const bool was_converged = state_.converged;
     if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
     if (state_.converged && updated) update_information_reference(!was_converged);
+    if (state_.converged && updated) update_axis_prior(h.flexion, h.pronation);
     // Release with hysteresis: clearly bad fit or uncertainty while updating.
     if (state_.converged && (state_.flexion_std_deg > 2.0 * params_.converged_std_deg ||
                              state_.pronation_std_deg > 2.0 * params_.converged_std_deg ||
@@ -1185,7 +1298,8 @@ class JointAxisEstimator {
   }
 
   // Low-pass of the window heading (first order, alpha = dt / (tau + dt), on the unit circle), only
-  // while observable; snaps on a jump of more than 90 deg (start-up ambiguity resolved, restart).
+  // while observable; snaps on a jump of more than heading_snap_deg (start-up ambiguity resolved,
+  // restart).
   void update_heading_output() {
     if (!estimating_heading()) return;
     if (!state_.heading_observable) {
@@ -1195,7 +1309,7 @@ class JointAxisEstimator {
     const double dt = 1.0 / params_.sample_rate_hz;
     const double alpha = dt / (params_.heading_time_constant_s + dt);
     Eigen::Vector2d& out = state_.heading_output;
-    if (!state_.heading_output_valid || out.dot(state_.heading) < 0.0) {
+    if (!state_.heading_output_valid || out.dot(state_.heading) < snap_cos_) {
       out = state_.heading;
       state_.heading_output_valid = true;
     } else {
@@ -1209,6 +1323,7 @@ class JointAxisEstimator {
   }
 
   Params params_;
+  double snap_cos_ = 0.0;  // cos(heading_snap_deg), computed once
   State state_;
   // Per-sample window, float, one array per entry. Fixed heading: M (9, row-major), R(1<-2) (9).
   // Estimated heading: R1 (9), R2 (9), R1 w1 (3), R2 w2 (3).
