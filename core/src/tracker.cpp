@@ -100,15 +100,21 @@ void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec
   state_.pronation_reference = b;
   state_.have_axis_reference = true;
   if (state_.state == TrackerState::tracking) {
-    // Low-pass on the sphere (normalised EMA): no trigonometry, stays unit.
+    // Low-pass on the sphere (normalised EMA): no trigonometry, stays unit. Bias-corrected: the
+    // gain alpha / (1 - (1 - alpha)^k) makes it the mean of the estimates since tracking started
+    // while that is shorter than the time constant, instead of weighting the first estimate as
+    // if it had held for all time.
     if (!state_.smoothing_started) {
       state_.flexion_smoothed = a;
       state_.pronation_smoothed = b;
       state_.smoothing_started = true;
+      state_.smoothing_weight = 0.0;
     }
-    state_.flexion_smoothed = (state_.flexion_smoothed + axis_alpha_ * (a - state_.flexion_smoothed)).normalized();
-    state_.pronation_smoothed =
-        (state_.pronation_smoothed + axis_alpha_ * (b - state_.pronation_smoothed)).normalized();
+    state_.smoothing_weight = state_.smoothing_weight * (1.0 - axis_alpha_) + axis_alpha_;
+    const double gain =
+        state_.smoothing_weight > 0.0 ? std::min(1.0, axis_alpha_ / state_.smoothing_weight) : 1.0;
+    state_.flexion_smoothed = (state_.flexion_smoothed + gain * (a - state_.flexion_smoothed)).normalized();
+    state_.pronation_smoothed = (state_.pronation_smoothed + gain * (b - state_.pronation_smoothed)).normalized();
     a = state_.flexion_smoothed;
     b = state_.pronation_smoothed;
   }
@@ -192,6 +198,8 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     state_.zero_acc_dir_fore = zero.acc_dir_fore;
     state_.zero_acc_dir_upper = zero.acc_dir_upper;
     state_.zero_heading_known = false;
+    state_.zero_heading_cos_sum = 0.0;
+    state_.zero_heading_sin_sum = 0.0;
     state_.zero_pose_valid = true;
     summary_.zero_pose_taken = true;
     if (zero_status.event == ZeroPoseEvent::captured) summary_.zero_pose_t_s = sample.t_s;
@@ -223,11 +231,27 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
   // The zero pose was averaged with delta = 0; apply delta about the zero pose's vertical once
   // delta is known (at convergence; the filters' bias estimation keeps its drift small meanwhile).
-  // Until then it follows the current delta, so the flexion-sign statistics see consistent angles.
+  // Until then it follows the current delta, so the flexion-sign statistics see consistent angles;
+  // from convergence to the lock it takes the rating-weighted circular mean of the window estimate
+  // since convergence, so that one weakly observable stretch at the lock cannot set the zero.
   if (state_.zero_pose_valid && !state_.zero_heading_known) {
+    double zero_delta_rad = delta_rad;
+    if (heading_estimated && summary_.converged) {
+      const double weight = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
+      const double window_rad = estimator().heading_window_rad();
+      if (weight > 0.0 && std::isfinite(window_rad)) {
+        double sin_w = 0.0, cos_w = 1.0;
+        portable_sincos(window_rad, sin_w, cos_w);
+        state_.zero_heading_cos_sum += weight * cos_w;
+        state_.zero_heading_sin_sum += weight * sin_w;
+      }
+      if (state_.zero_heading_cos_sum != 0.0 || state_.zero_heading_sin_sum != 0.0) {
+        zero_delta_rad = std::atan2(state_.zero_heading_sin_sum, state_.zero_heading_cos_sum);
+      }
+    }
     state_.zero_upper_from_fore =
-        heading_estimated && std::isfinite(delta_rad)
-            ? Mat3(rotation_about(state_.zero_acc_dir_upper, delta_rad) * state_.zero_raw_upper_from_fore)
+        heading_estimated && std::isfinite(zero_delta_rad)
+            ? Mat3(rotation_about(state_.zero_acc_dir_upper, zero_delta_rad) * state_.zero_raw_upper_from_fore)
             : state_.zero_raw_upper_from_fore;
     state_.zero_heading_known =
         !heading_estimated ||

@@ -51,7 +51,10 @@ struct TrackerInternalState {
   Mat3 zero_raw_upper_from_fore = Mat3::Identity();  ///< R1^T R2 at the zero pose (delta = 0)
   Vec3 zero_acc_dir_upper = Vec3::UnitZ();  ///< vertical in IMU1 at the zero pose (delta's axis)
   bool zero_heading_known = false;  ///< the zero pose has had delta applied
+  double zero_heading_cos_sum = 0.0;  ///< since convergence: sum of rating * cos(window delta)
+  double zero_heading_sin_sum = 0.0;  ///< since convergence: sum of rating * sin(window delta)
   bool smoothing_started = false;
+  double smoothing_weight = 0.0;  ///< 1 - (1 - alpha)^k after k smoothing steps (bias correction)
   Vec3 flexion_smoothed = Vec3::UnitX();    ///< continuity-signed, low-passed estimator axis (IMU1)
   Vec3 pronation_smoothed = Vec3::UnitX();  ///< continuity-signed, low-passed estimator axis (IMU2)
 };
