@@ -1136,16 +1136,20 @@ class JointAxisEstimator {
     state_.information_flexion_rad_s = 0.0;
     state_.information_pronation_rad_s = 0.0;
     state_.information_heading_rad_s = 0.0;
-    Mat5 inv;
-    if (covariance_unit(gn, inv)) {
+    Mat5 inv = Mat5::Identity();
+    const bool ok = covariance_unit(gn, inv);
+    if (ok) {
       const double ta = inv(0, 0) + inv(1, 1);
       const double tb = inv(2, 2) + inv(3, 3);
       if (ta > 0.0) state_.information_flexion_rad_s = std::sqrt(1.0 / (n * ta));
       if (tb > 0.0) state_.information_pronation_rad_s = std::sqrt(1.0 / (n * tb));
     }
-    Mat5 inv_prior;
-    if (estimating_heading() && covariance_unit(gn_prior, inv_prior) && inv_prior(4, 4) > 0.0) {
-      state_.information_heading_rad_s = std::sqrt(1.0 / (n * inv_prior(4, 4)));
+    if (estimating_heading()) {
+      // Without an active prior gn_prior is gn: no second factorisation.
+      Mat5 inv_prior = Mat5::Identity();
+      const bool ok_prior = state_.prior_active ? covariance_unit(gn_prior, inv_prior) : ok;
+      const double vd = state_.prior_active ? inv_prior(4, 4) : inv(4, 4);
+      if (ok_prior && vd > 0.0) state_.information_heading_rad_s = std::sqrt(1.0 / (n * vd));
     }
     state_.heading_observable =
         estimating_heading() && state_.information_heading_rad_s >= params_.min_heading_information_rad_s;
