@@ -1145,11 +1145,15 @@ class JointAxisEstimator {
       if (tb > 0.0) state_.information_pronation_rad_s = std::sqrt(1.0 / (n * tb));
     }
     if (estimating_heading()) {
-      // Without an active prior gn_prior is gn: no second factorisation.
-      Mat5 inv_prior = Mat5::Identity();
-      const bool ok_prior = state_.prior_active ? covariance_unit(gn_prior, inv_prior) : ok;
-      const double vd = state_.prior_active ? inv_prior(4, 4) : inv(4, 4);
-      if (ok_prior && vd > 0.0) state_.information_heading_rad_s = std::sqrt(1.0 / (n * vd));
+      // Without an active prior gn_prior is gn: no second factorisation. With it only the last
+      // diagonal element of the inverse is needed: for H = L L^T, (H^-1)_44 = 1 / L_44^2.
+      double vd = ok ? inv(4, 4) : 0.0;
+      if (state_.prior_active) {
+        const Eigen::LLT<Mat5> llt(gn_prior);
+        const double l44 = llt.matrixLLT()(4, 4);
+        vd = (llt.info() == Eigen::Success && l44 > 0.0 && std::isfinite(l44)) ? 1.0 / (l44 * l44) : 0.0;
+      }
+      if (vd > 0.0 && std::isfinite(vd)) state_.information_heading_rad_s = std::sqrt(1.0 / (n * vd));
     }
     state_.heading_observable =
         estimating_heading() && state_.information_heading_rad_s >= params_.min_heading_information_rad_s;
