@@ -2,6 +2,7 @@
 // CSV (or JSON lines), streaming in constant memory. Summary on stderr, optionally as JSON.
 // Usage and formats: docs/replay.md.
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <concepts>
@@ -269,6 +270,28 @@ std::string fmt_vec(const Vec3& v) {
   return "[" + fmt("%.6f", v.x()) + ", " + fmt("%.6f", v.y()) + ", " + fmt("%.6f", v.z()) + "]";
 }
 
+/// The estimator's fit over the run (issue 6: does the recording fit a 2-DoF joint?): the residual
+/// ratio RMS e / RMS |w_r| and the formal axis std-devs, sampled every tick with an axis estimate,
+/// and the ticks per hold reason (the tracker output's hold; skipped rows count as bad_sample).
+struct FitStats {
+  static constexpr int kHoldReasons = static_cast<int>(HoldReason::field_disturbed) + 1;
+  uint64_t ticks_with_estimate = 0;
+  double residual_ratio_sum = 0.0;
+  uint64_t residual_ratio_below_gate = 0;  ///< ticks with the ratio under the convergence gate
+  double flexion_std_sum_deg = 0.0;
+  double pronation_std_sum_deg = 0.0;
+  uint64_t std_samples = 0;  ///< ticks with both std-devs finite (summed above)
+  std::array<uint64_t, kHoldReasons> hold_ticks{};
+  uint64_t rows = 0;  ///< rows counted in hold_ticks
+
+  void add_hold(HoldReason r) {
+    const int i = static_cast<int>(r);
+    if (i >= 0 && i < kHoldReasons) ++hold_ticks[static_cast<std::size_t>(i)];
+    ++rows;
+  }
+  double mean(double sum, uint64_t n) const { return n ? sum / static_cast<double>(n) : 0.0; }
+};
+
 /// Accuracy of one angle over a set of rows.
 struct AngleAccuracy {
   ErrorStats flexion;
@@ -316,6 +339,7 @@ class Replay {
   double first_t_s_ = 0.0;
   double last_t_s_ = 0.0;
   bool have_t_ = false;
+  FitStats fit_;
 };
 
 int Replay::input_error(const std::string& message) {
@@ -356,6 +380,23 @@ bool Replay::process(const RecordingRow& row) {
     record = recording::make_output_record(out);
     last_out_ = out;
     have_last_out_ = true;
+    fit_.add_hold(out.hold);
+    const auto& est = tracker_->axis_estimator();
+    if (est.has_estimate()) {
+      ++fit_.ticks_with_estimate;
+      const double ratio = est.residual_ratio();
+      if (std::isfinite(ratio)) {
+        fit_.residual_ratio_sum += ratio;
+        if (ratio < est.params().converged_residual_ratio_max) ++fit_.residual_ratio_below_gate;
+      }
+      const double sf = est.flexion_axis_std_deg();
+      const double sp = est.pronation_axis_std_deg();
+      if (std::isfinite(sf) && std::isfinite(sp)) {
+        fit_.flexion_std_sum_deg += sf;
+        fit_.pronation_std_sum_deg += sp;
+        ++fit_.std_samples;
+      }
+    }
     if (out.axes_valid) {
       last_axes_out_ = out;
       have_axes_ = true;
@@ -393,6 +434,7 @@ bool Replay::process(const RecordingRow& row) {
     record.tracker.angles_valid = false;
     record.tracker.quality = 0.0;
     record.tracker.hold = HoldReason::bad_sample;
+    fit_.add_hold(HoldReason::bad_sample);
   }
   return writer_->write(record);
 }
@@ -551,6 +593,43 @@ void Replay::print_summary() const {
   } else {
     line("  axes:             no estimate");
   }
+  {
+    const auto& est = tracker_->axis_estimator();
+    const double gate = est.params().converged_residual_ratio_max;
+    if (est.has_estimate()) {
+      line("  residual ratio:   final " + fmt("%.3f", est.residual_ratio()) + " (RMS e " + fmt("%.3f", est.rms_residual_rad_s()) +
+           " rad/s), mean " +
+           fmt("%.3f", fit_.mean(fit_.residual_ratio_sum, fit_.ticks_with_estimate)) + " over " +
+           std::to_string(fit_.ticks_with_estimate) + " ticks with an estimate (RMS e / RMS |w_r|; gate " +
+           fmt("%.2f", gate) + ", under it in " +
+           fmt("%.1f", 100.0 * static_cast<double>(fit_.residual_ratio_below_gate) /
+                           static_cast<double>(std::max<uint64_t>(fit_.ticks_with_estimate, 1))) +
+           "%)");
+      line("  axis std-dev:     flexion final " + fmt("%.3f", est.flexion_axis_std_deg()) + " deg (mean " +
+           fmt("%.3f", fit_.mean(fit_.flexion_std_sum_deg, fit_.std_samples)) + "), pronation final " +
+           fmt("%.3f", est.pronation_axis_std_deg()) + " deg (mean " +
+           fmt("%.3f", fit_.mean(fit_.pronation_std_sum_deg, fit_.std_samples)) + "); gate " +
+           fmt("%.2f", est.params().converged_std_deg) + " deg");
+    } else {
+      line("  residual ratio:   no estimate");
+    }
+    line(std::string("  estimator:        ") + (est.converged() ? "converged" : "not converged") + ", " +
+         std::to_string(est.steps_total()) + " steps, " + std::to_string(est.restarts()) + " restarts, last hold " +
+         to_string(est.last_hold()));
+    std::string holds = "  hold reasons:     ";
+    bool first = true;
+    for (int i = 0; i < FitStats::kHoldReasons; ++i) {
+      const uint64_t n = fit_.hold_ticks[static_cast<std::size_t>(i)];
+      if (!n) continue;
+      if (!first) holds += ", ";
+      first = false;
+      holds += std::string(to_string(static_cast<HoldReason>(i))) + " " + std::to_string(n) + " (" +
+               fmt("%.1f", 100.0 * static_cast<double>(n) / static_cast<double>(std::max<uint64_t>(fit_.rows, 1))) +
+               "%)";
+    }
+    if (first) holds += "none counted";
+    line(holds);
+  }
   if (have_truth_axes_) {
     std::string err = "  axis error:       ";
     if (!have_axes_) {
@@ -633,6 +712,39 @@ std::string Replay::summary_json() const {
   j.boolean("axes_valid", have_axes_);
   j.vec("flexion_axis", have_axes_, last_axes_out_.flexion_axis_upper);
   j.vec("pronation_axis", have_axes_, last_axes_out_.pronation_axis_fore);
+  {
+    const auto& est = tracker_->axis_estimator();
+    const bool e = est.has_estimate();
+    JsonObject f;
+    f.boolean("has_estimate", e);
+    f.boolean("converged", est.converged());
+    f.number_or_null("residual_ratio_final", e, est.residual_ratio());
+    f.number_or_null("residual_ratio_mean", fit_.ticks_with_estimate > 0,
+                     fit_.mean(fit_.residual_ratio_sum, fit_.ticks_with_estimate));
+    f.number_or_null("rms_residual_rad_s_final", e, est.rms_residual_rad_s());
+    f.number("residual_ratio_gate", est.params().converged_residual_ratio_max);
+    f.integer("ticks_with_estimate", fit_.ticks_with_estimate);
+    f.integer("ticks_residual_ratio_below_gate", fit_.residual_ratio_below_gate);
+    f.number_or_null("flexion_axis_std_deg_final", e, est.flexion_axis_std_deg());
+    f.number_or_null("pronation_axis_std_deg_final", e, est.pronation_axis_std_deg());
+    f.number_or_null("flexion_axis_std_deg_mean", fit_.std_samples > 0,
+                     fit_.mean(fit_.flexion_std_sum_deg, fit_.std_samples));
+    f.number_or_null("pronation_axis_std_deg_mean", fit_.std_samples > 0,
+                     fit_.mean(fit_.pronation_std_sum_deg, fit_.std_samples));
+    f.number("axis_std_gate_deg", est.params().converged_std_deg);
+    f.integer("steps_total", est.steps_total());
+    f.integer("restarts", est.restarts());
+    f.string("last_hold", to_string(est.last_hold()));
+    // The quality figure's zero points (docs/tracker.md), to read the final quality against the fit.
+    f.number("quality_axis_std_zero_deg", tracker_->params().quality_axis_std_zero_deg);
+    f.number("quality_residual_ratio_zero", tracker_->params().quality_residual_ratio_zero);
+    j.raw("fit", f.done());
+    JsonObject h;
+    for (int i = 0; i < FitStats::kHoldReasons; ++i) {
+      h.integer(to_string(static_cast<HoldReason>(i)), fit_.hold_ticks[static_cast<std::size_t>(i)]);
+    }
+    j.raw("hold_ticks", h.done());
+  }
   if (have_truth_axes_) {
     JsonObject t;
     t.number_or_null("flexion_axis_error_deg", have_axes_ && have_flexion_axis_true_,
