@@ -171,7 +171,7 @@ def main():
     # ---- time table
     p(f"## Every {args.bin:g} s\n")
     p("State, δ, rating, quality and axes at the end of each bin; hold: the most frequent hold reason in the bin "
-      "(share of its rows); tracking: share of rows in state tracking.\n")
+      "(share of its rows); tracking: share of rows in state tracking; quality: at the end (max in the bin).\n")
     p("| t [s] | state | tracking | hold (share) | δ [°] | rating | quality | flexion axis (IMU1) | pronation axis (IMU2) |")
     p("|---:|---|---:|---|---:|---:|---:|---|---|")
     edge = t0 + args.bin
@@ -184,9 +184,10 @@ def main():
             hold, hn = holds.most_common(1)[0]
             trk = sum(1 for x in bin_rows if x["state"] == "tracking") / len(bin_rows)
             a, b = axes_of(r)
+            qmax = max((num(x.get("quality")) or 0.0) for x in bin_rows)
             p(f"| {num(r['t']):.1f} | {r['state']} | {trk:.0%} | {hold} ({hn / len(bin_rows):.0%}) | "
               f"{f(num(r.get('heading_offset_deg')), '.1f')} | {f(num(r.get('heading_rating')), '.2f')} | "
-              f"{f(num(r.get('quality')), '.3f')} | {fmt_vec(a)} | {fmt_vec(b)} |")
+              f"{f(num(r.get('quality')), '.3f')} ({qmax:.3f}) | {fmt_vec(a)} | {fmt_vec(b)} |")
             bin_rows = []
             while not last and t[i + 1] >= edge - 1e-9:
                 edge += args.bin
