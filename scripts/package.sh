@@ -4,7 +4,7 @@
 #   scripts/package.sh [amd64|arm64|armhf ...]   configure + build the preset (amd64-package,
 #                                                aarch64-release, armhf-release), run cpack, check the
 #                                                .deb; default: all three. Packages end up in dist/.
-#   scripts/package.sh --verify DEB [--emulator "qemu-aarch64 -L /usr/aarch64-linux-gnu"]
+#   scripts/package.sh --verify DEB [--emulator "qemu-aarch64 -L /"]
 #                                                check an existing package
 #   scripts/package.sh --ctest --build-dir DIR --arch ARCH --prefix PREFIX [--emulator CMD]
 #                                                the CTest test package_deb (cmake/Packaging.cmake)
@@ -252,8 +252,8 @@ build_and_package() {
    cpack --preset "$preset" -B "$src/dist")
   local emulator=""
   case "$arch" in
-    arm64) emulator="qemu-aarch64 -L /usr/aarch64-linux-gnu" ;;
-    armhf) emulator="qemu-arm -L /usr/arm-linux-gnueabihf" ;;
+    arm64) emulator="qemu-aarch64 -L /" ;;
+    armhf) emulator="qemu-arm -L /" ;;
   esac
   local version
   version="$(sed -n 's/^project(elbowcal VERSION \([0-9.]*\).*/\1/p' "$src/CMakeLists.txt")"

@@ -17,8 +17,12 @@ if(ELBOWCAL_SYSROOT)
   set(_elbowcal_qemu_prefix "${ELBOWCAL_SYSROOT}")
 else()
   set(_elbowcal_target_root "")
-  # libc6-<arch>-cross: the dynamic loader and libstdc++ the cross compiler links against.
-  set(_elbowcal_qemu_prefix "/usr/${ELBOWCAL_CROSS_TRIPLET}")
+  # qemu loads the target's dynamic loader and libc from Debian multiarch (libc6:<arch>, installed
+  # with libc6-dev:<arch>): /lib/ld-linux-*.so -> /lib/<triplet>/. Not -L /usr/<triplet>: the cross
+  # compiler's libc6-<arch>-cross has a dynamic loader there, but the host's ld.so.cache then makes it
+  # load libc.so.6 from /lib/<triplet> (libc6:<arch>, another glibc build), and that mismatched pair
+  # hangs in the first pthread_create (docs/cross.md, "Findings").
+  set(_elbowcal_qemu_prefix "/")
 endif()
 
 # find_*: libraries and packages only from the target (a host x86 libgtest must never be picked up),
@@ -40,9 +44,9 @@ set(ENV{PKG_CONFIG_LIBDIR}
 set(ENV{PKG_CONFIG_PATH} "")
 set(ENV{PKG_CONFIG_SYSROOT_DIR} "${_elbowcal_target_root}")
 
-# Run target binaries (tests, gtest discovery) under Debian's qemu-user. -L: where the target's
-# /lib/ld-linux-*.so and libraries are looked up first; everything else falls back to the host paths,
-# which hold the multiarch libraries (/usr/lib/<triplet>).
+# Run target binaries (tests, gtest discovery) under Debian's qemu-user. -L: the root in which the
+# target's /lib/ld-linux-*.so and libraries are looked up first (the sysroot, or / for multiarch);
+# everything else falls back to the host paths, which hold the multiarch libraries (/usr/lib/<triplet>).
 set(CMAKE_CROSSCOMPILING_EMULATOR "${ELBOWCAL_CROSS_QEMU};-L;${_elbowcal_qemu_prefix}")
 
 # What the packaging needs to know (cmake/Packaging.cmake).
