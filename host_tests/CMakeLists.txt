@@ -10,6 +10,24 @@ if(TARGET elbowcal_firmware)
   list(APPEND ELBOWCAL_TEST_LIBS elbowcal_firmware)
 endif()
 
+# Cross builds run the tests under CMAKE_CROSSCOMPILING_EMULATOR (qemu-user). The tests get it too
+# (test_emulator.hpp): those that start the built programs run them through it, and timing/stress tests
+# scale their deadlines or work by ELBOWCAL_TEST_EMULATOR_SLOWDOWN. Host builds: "" and 1.
+set(ELBOWCAL_TEST_EMULATOR_SLOWDOWN 10 CACHE STRING
+    "Cross builds: how much slower the emulated CPU is for the tests (integer >= 1; test_emulator.hpp)")
+set(_elbowcal_test_emulator "")
+set(_elbowcal_test_slowdown 1)
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  foreach(_word IN LISTS CMAKE_CROSSCOMPILING_EMULATOR)
+    if(_word MATCHES " ")
+      message(FATAL_ERROR "host_tests: emulator argument '${_word}' contains a space; "
+                          "the tests receive the emulator as space-separated words")
+    endif()
+  endforeach()
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " _elbowcal_test_emulator)
+  set(_elbowcal_test_slowdown ${ELBOWCAL_TEST_EMULATOR_SLOWDOWN})
+endif()
+
 file(GLOB ELBOWCAL_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
   get_filename_component(name "${src}" NAME_WE)
@@ -18,7 +36,9 @@ foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
   target_compile_definitions(${name} PRIVATE
     ELBOWCAL_SHARED_DATA_DIR="${ELBOWCAL_SHARED_DATA_DIR}"
     ELBOWCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    ELBOWCAL_BINARY_DIR="${CMAKE_BINARY_DIR}")
+    ELBOWCAL_BINARY_DIR="${CMAKE_BINARY_DIR}"
+    ELBOWCAL_TEST_EMULATOR="${_elbowcal_test_emulator}"
+    ELBOWCAL_TEST_SLOWDOWN=${_elbowcal_test_slowdown})
   # Under an emulator (cross builds) discovery would run the binary at build time; list at test time.
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES LABELS "host" TIMEOUT 600)

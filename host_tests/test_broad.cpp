@@ -27,6 +27,7 @@
 #include <string>
 
 #include "elbowcal/broad/metric.hpp"
+#include "test_emulator.hpp"
 #include "elbowcal/broad/run.hpp"
 #include "elbowcal/broad/trial.hpp"
 
@@ -242,7 +243,7 @@ TEST(BroadTool, BadInputExitsNonZeroWithMessage) {
   const std::string path = temp_path("bad_shape_cli.hdf5");
   write_trial(path, 2, true);
   const std::string err = temp_path("cli_err.txt");
-  const int rc = std::system((tool + " " + path + " >/dev/null 2>" + err).c_str());
+  const int rc = std::system((elbowcal::test::emulator_prefix() + tool + " " + path + " >/dev/null 2>" + err).c_str());
   EXPECT_NE(rc, 0);
   std::stringstream ss;
   ss << std::ifstream(err).rdbuf();

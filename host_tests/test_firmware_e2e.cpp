@@ -29,6 +29,7 @@
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/tracker.hpp"
+#include "test_emulator.hpp"
 
 extern char** environ;
 
@@ -84,17 +85,28 @@ struct TempDir {
   std::string path;
 };
 
-// Starts argv with stdout/stderr redirected to files; returns the pid.
+// Starts argv with stdout/stderr redirected to files; returns the pid. In a cross build the built
+// program (elbowd or elbow-replay, wherever it is in args: setpriv may come first) runs under the
+// emulator, so its pid is the emulator's, which passes signals on to the program.
 pid_t spawn(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path) {
+  std::vector<std::string> words = args;
+  for (auto it = words.begin(); it != words.end(); ++it) {
+    if (*it == kElbowd || *it == kReplay) {
+      const std::vector<std::string> emulator = test::emulator_argv();
+      words.insert(it, emulator.begin(), emulator.end());
+      break;
+    }
+  }
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  for (const auto& a : words) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+  // spawnp: the emulator is named without its path ("qemu-aarch64"); the programs have absolute paths.
+  const int rc = posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
   return rc == 0 ? pid : -1;
 }

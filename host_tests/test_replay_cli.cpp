@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "test_emulator.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -145,7 +147,7 @@ class ReplayCli : public ::testing::Test {
   Result run(const std::string& args, const std::string& stdin_redirect = "</dev/null") {
     const fs::path out = dir_ / "stdout.txt";
     const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd = q(kBinary) + " " + args + " " + stdin_redirect + " >" + q(out) + " 2>" + q(err);
+    const std::string cmd = elbowcal::test::emulator_prefix() + q(kBinary) + " " + args + " " + stdin_redirect + " >" + q(out) + " 2>" + q(err);
     const int status = std::system(cmd.c_str());
     Result r;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -260,7 +262,7 @@ TEST_F(ReplayCli, WriteFailureExitsOne) {
   if (!fs::exists("/dev/full")) GTEST_SKIP() << "/dev/full not available";
   const fs::path in = file("in.csv", make_recording(3000, 13));
   const fs::path err = dir_ / "err.txt";
-  const std::string cmd = q(kBinary) + " " + q(in) + " >/dev/full 2>" + q(err);
+  const std::string cmd = elbowcal::test::emulator_prefix() + q(kBinary) + " " + q(in) + " >/dev/full 2>" + q(err);
   const int status = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 1);

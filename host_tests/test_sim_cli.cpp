@@ -10,6 +10,8 @@
 #include <sstream>
 #include <string>
 
+#include "test_emulator.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -36,7 +38,8 @@ class SimCliTest : public ::testing::Test {
   }
   // Runs elbow-sim with `args`; stdout and stderr go to files. Returns the exit code.
   int run(const std::string& args) {
-    const std::string cmd = kBinary + " " + args + " >" + path("stdout") + " 2>" + path("stderr");
+    // Cross builds: elbow-sim runs under the emulator (test_emulator.hpp).
+    const std::string cmd = elbowcal::test::emulator_prefix() + kBinary + " " + args + " >" + path("stdout") + " 2>" + path("stderr");
     const int status = std::system(cmd.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
