@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -13,6 +15,7 @@
 #include "elbowcal/hal/linux_gpio.hpp"
 #include "elbowcal/hal/linux_i2c.hpp"
 #include "elbowcal/hal/linux_spi.hpp"
+#include "test_emulator.hpp"
 
 namespace hal = elbowcal::hal;
 
@@ -42,8 +45,17 @@ TEST(HalI2c, MissingDeviceNamesPathAndErrno) {
 TEST(HalI2c, NotAnI2cAdapterFailsAtI2cFuncs) {
   hal::ErrorText error;
   EXPECT_EQ(hal::LinuxI2cDevice::open("/dev/null", 0x6A, error), nullptr);
-  EXPECT_TRUE(contains(error.c_str(), "/dev/null: ioctl(I2C_FUNCS)")) << error.c_str();
-  EXPECT_TRUE(contains(error.c_str(), "Inappropriate ioctl for device")) << error.c_str();
+  // The whole message: the path, the failing call and the errno text, nothing else. The kernel
+  // answers ENOTTY for I2C_FUNCS on a character device that is not an I2C adapter. qemu-user
+  // (cross builds) does not translate I2C_FUNCS and answers ENOSYS itself, before the kernel sees it:
+  // under the emulator that text is the right one (docs/cross.md).
+  const std::string expected = std::string("/dev/null: ioctl(I2C_FUNCS): ") + std::strerror(ENOTTY);
+  if (elbowcal::test::under_emulator()) {
+    const std::string emulated = std::string("/dev/null: ioctl(I2C_FUNCS): ") + std::strerror(ENOSYS);
+    EXPECT_TRUE(error.c_str() == expected || error.c_str() == emulated) << error.c_str();
+  } else {
+    EXPECT_EQ(std::string(error.c_str()), expected);
+  }
 }
 
 TEST(HalI2c, RejectsReservedAddresses) {
