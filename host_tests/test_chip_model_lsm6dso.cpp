@@ -8,6 +8,7 @@
 
 #include "elbowcal/drivers/models/lsm6dso_model.hpp"
 #include "elbowcal/hal/clock.hpp"
+#include "test_emulator.hpp"
 
 namespace hal = elbowcal::hal;
 namespace models = elbowcal::drivers::models;
@@ -277,10 +278,15 @@ TEST(ChipModelLsm6dso, TwoDriftingChipsSeparateAtTheirRelativeRate) {
 TEST(ChipModelLsm6dso, RunsOnAFasterThanRealTimeClock) {
   // 5x real time: a sample every 1.9 ms of real time. A reader that wakes up later than one period
   // (host scheduling latency times the speed) loses samples, as it would on the real chip, so the
-  // lower bound leaves room for a loaded machine.
-  hal::ScaledClock clock(5.0, 0);
+  // lower bound leaves room for a loaded machine. Under an emulator (cross builds) the clock runs
+  // slower by the emulator's slowdown, so the reader has the same number of its own instructions per
+  // sample period.
+  const double speed = 5.0 / elbowcal::test::slowdown();
+  hal::ScaledClock clock(speed, 0);
   models::Lsm6dsoModel m(clock);
+  const int64_t configure_begin = clock.now_ns();
   configure(m);
+  const int64_t configure_end = clock.now_ns();
   auto& line = m.data_ready_line();
   hal::EdgeEvent e;
   int edges = 0;
@@ -298,8 +304,20 @@ TEST(ChipModelLsm6dso, RunsOnAFasterThanRealTimeClock) {
   EXPECT_LE(edges, 53);
   EXPECT_GE(edges, 10);
   uint8_t status = 0;
+  const int64_t read_begin = clock.now_ns();
   m.read_register(0x1E, status);
-  EXPECT_NEAR(static_cast<double>(m.samples_generated()), 52.0, 2.0);  // the chip kept its rate
+  const int64_t read_end = clock.now_ns();
+  // The chip kept its rate (104 Hz in simulated time, whatever the reader lost): the samples it made
+  // are those due between the configuration (ODR anchor) and the last read. The loop may overrun its
+  // end by a wake-up latency, so the count is bounded by the clock readings around both, +-1 for the
+  // model's rounding of each sample time to the nanosecond. About 52 (0.5 s at 104 Hz).
+  const double period_ns = 1e9 / 104.0;
+  const double low = std::floor(static_cast<double>(read_begin - configure_end) / period_ns) - 1.0;
+  const double high = std::floor(static_cast<double>(read_end - configure_begin) / period_ns) + 1.0;
+  const auto samples = static_cast<double>(m.samples_generated());
+  EXPECT_GE(samples, low) << "the chip lost its rate";
+  EXPECT_LE(samples, high) << "the chip ran fast";
+  EXPECT_GE(samples, 50.0);  // at least the 0.5 s of the loop
 }
 
 TEST(ChipModelLsm6dso, MotionSourceIsQueriedWithEachSampleTime) {
