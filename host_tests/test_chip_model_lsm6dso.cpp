@@ -9,6 +9,7 @@
 #include "elbowcal/drivers/models/lsm6dso_model.hpp"
 #include "elbowcal/hal/clock.hpp"
 #include "test_emulator.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace hal = elbowcal::hal;
 namespace models = elbowcal::drivers::models;
@@ -137,7 +138,7 @@ TEST(ChipModelLsm6dso, QuantisesAndSaturatesAtFullScale) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> u(-3.0, 3.0);
     models::ImuPhysical phys;
-    phys.acc_m_s2 = Vec3(u(rng), u(rng), u(rng)) * kG;
+    phys.acc_m_s2 = elbowcal::test::draw3(u, rng) * kG;
     m.set_physical(phys);
     clock.advance_ns(20'000'000);
     const auto raw = read_sample(m);

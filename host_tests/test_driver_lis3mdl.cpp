@@ -10,6 +10,7 @@
 #include "elbowcal/drivers/lis3mdl.hpp"
 #include "elbowcal/drivers/models/lis3mdl_model.hpp"
 #include "elbowcal/hal/clock.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace hal = elbowcal::hal;
 namespace drv = elbowcal::drivers;
@@ -104,7 +105,7 @@ TEST(DriverLis3mdl, ConversionsAtEveryFullScaleOverI2cAndSpi) {
       for (unsigned seed = 1; seed <= 5; ++seed) {
         std::mt19937 rng(seed * 31u + static_cast<unsigned>(range));
         std::uniform_real_distribution<double> u(-0.95, 0.95);
-        const Vec3 field = Vec3(u(rng), u(rng), u(rng)) * (range * 100.0);  // gauss -> uT
+        const Vec3 field = elbowcal::test::draw3(u, rng) * (range * 100.0);  // gauss -> uT
         rig.model.set_field_uT(field);
         const auto samples = rig.poll_for(50'000'000);
         ASSERT_FALSE(samples.empty());

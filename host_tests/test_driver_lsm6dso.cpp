@@ -10,6 +10,7 @@
 #include "elbowcal/drivers/lsm6dso.hpp"
 #include "elbowcal/drivers/models/lsm6dso_model.hpp"
 #include "elbowcal/hal/clock.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace hal = elbowcal::hal;
 namespace drv = elbowcal::drivers;
@@ -137,8 +138,8 @@ TEST(DriverLsm6dso, ConversionsAtEveryFullScale) {
           std::mt19937 rng(seed * 7919u + static_cast<unsigned>(acc.range_g * 10000 + gyr.range_dps));
           std::uniform_real_distribution<double> u(-0.95, 0.95);
           models::ImuPhysical phys;
-          phys.acc_m_s2 = Vec3(u(rng), u(rng), u(rng)) * acc_fs;
-          phys.gyr_rad_s = Vec3(u(rng), u(rng), u(rng)) * gyr_fs;
+          phys.acc_m_s2 = elbowcal::test::draw3(u, rng) * acc_fs;
+          phys.gyr_rad_s = elbowcal::test::draw3(u, rng) * gyr_fs;
           phys.temp_c = 25.0 + 40.0 * u(rng);
           rig.model.set_physical(phys);
           const auto samples = rig.run(30'000'000);

@@ -2,6 +2,7 @@
 #include "elbowcal/elbow_angles.hpp"
 
 #include "elbowcal/zero_pose.hpp"
+#include "test_portable_inputs.hpp"
 
 #include <gtest/gtest.h>
 
@@ -35,13 +36,13 @@ struct Rng {
   explicit Rng(uint64_t seed) : gen(seed) {}
   double uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(gen); }
   Vec3 unit_vector() {
-    std::normal_distribution<double> n(0.0, 1.0);
-    Vec3 v(n(gen), n(gen), n(gen));
+    test::Normal n(0.0, 1.0);
+    Vec3 v = elbowcal::test::draw3(n, gen);
     return v.normalized();
   }
   Mat3 rotation() {
-    std::normal_distribution<double> n(0.0, 1.0);
-    Quat q(n(gen), n(gen), n(gen), n(gen));
+    test::Normal n(0.0, 1.0);
+    Quat q = elbowcal::test::draw_quat(n, gen);
     q.normalize();
     return q.toRotationMatrix();
   }
@@ -66,7 +67,7 @@ AxisSetup make_axes(Rng& rng, double axis_angle_rad) {
   s.flexion_axis_upper = rng.unit_vector();
   Vec3 perp = rng.unit_vector().cross(s.flexion_axis_upper).normalized();
   s.pronation_zero_upper =
-      s.flexion_axis_upper * std::cos(axis_angle_rad) + perp * std::sin(axis_angle_rad);
+      s.flexion_axis_upper * test::portable_cos(axis_angle_rad) + perp * test::portable_sin(axis_angle_rad);
   s.r_zero = rng.rotation();
   s.pronation_axis_fore = s.r_zero.transpose() * s.pronation_zero_upper;
   s.carrying_axis_upper = s.flexion_axis_upper.cross(s.pronation_zero_upper).normalized();
@@ -74,11 +75,12 @@ AxisSetup make_axes(Rng& rng, double axis_angle_rad) {
   return s;
 }
 
-// The model, built independently of the code under test (Eigen's AngleAxis).
+// The model, built independently of the code under test (axis-angle rotations from the simulator's
+// portable sin/cos, test_portable_inputs.hpp, not the core's).
 Mat3 model_rotation(const AxisSetup& s, double flex, double carry, double pro) {
-  return Eigen::AngleAxisd(flex, s.flexion_axis_upper).toRotationMatrix() *
-         Eigen::AngleAxisd(carry, s.carrying_axis_upper).toRotationMatrix() * s.r_zero *
-         Eigen::AngleAxisd(pro, s.pronation_axis_fore).toRotationMatrix();
+  return test::angle_axis(flex, s.flexion_axis_upper).toRotationMatrix() *
+         test::angle_axis(carry, s.carrying_axis_upper).toRotationMatrix() * s.r_zero *
+         test::angle_axis(pro, s.pronation_axis_fore).toRotationMatrix();
 }
 
 void expect_in_range(const ElbowAngles& e) {
@@ -201,7 +203,9 @@ TEST(ElbowAngles, GimbalLockStaysFiniteAndExact) {
     for (int i = 0; i < 100; ++i) {
       const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
       const double carry = (i % 2 == 0) ? -s.axis_angle_rad : kPi - s.axis_angle_rad;
-      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), carry, rng.uniform(-kPi, kPi));
+      const double pro = rng.uniform(-kPi, kPi);  // sequenced, the last argument first (x86-64's order)
+      const double flex = rng.uniform(-kPi, kPi);
+      const Mat3 r = model_rotation(s, flex, carry, pro);
       ElbowAngleDecomposer dec;
       ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
       ElbowAngles e;
@@ -301,8 +305,10 @@ TEST(ElbowAngles, AxisSignFlipsNegateTheirAngles) {
     Rng rng(seed);
     for (int i = 0; i < 300; ++i) {
       const AxisSetup s = make_axes(rng, rng.uniform(45.0, 135.0) * kRadPerDeg);
-      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), rng.uniform(-0.6, 0.6),
-                                    rng.uniform(-kPi, kPi));
+      const double pro = rng.uniform(-kPi, kPi);  // sequenced, the last argument first (x86-64's order)
+      const double carry = rng.uniform(-0.6, 0.6);
+      const double flex = rng.uniform(-kPi, kPi);
+      const Mat3 r = model_rotation(s, flex, carry, pro);
       ElbowAngles base, flip_a, flip_b;
       ASSERT_TRUE(decompose_elbow(r, s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore, base));
       ASSERT_TRUE(decompose_elbow(r, s.r_zero, -s.flexion_axis_upper, s.pronation_axis_fore, flip_a));
@@ -347,8 +353,10 @@ TEST(ElbowAngles, QuaternionInputMatchesMatrixInput) {
     ElbowAngleDecomposer dec;
     ASSERT_TRUE(dec.set_axes(s.r_zero, s.flexion_axis_upper, s.pronation_axis_fore));
     for (int i = 0; i < 200; ++i) {
-      const Mat3 r = model_rotation(s, rng.uniform(-kPi, kPi), rng.uniform(-0.5, 0.5),
-                                    rng.uniform(-kPi, kPi));
+      const double pro = rng.uniform(-kPi, kPi);  // sequenced, the last argument first (x86-64's order)
+      const double carry = rng.uniform(-0.5, 0.5);
+      const double flex = rng.uniform(-kPi, kPi);
+      const Mat3 r = model_rotation(s, flex, carry, pro);
       Quat q(r);
       if (i % 2 == 1) q.coeffs() *= -2.5;  // scale and sign do not matter
       ElbowAngles from_m, from_q;
@@ -373,16 +381,16 @@ TEST(ElbowAngles, PronationAxisIsSignedProximal) {
       // The forearm's "up" at the zero pose: its elevation angle relative to b decides the sign.
       const double elevation = rng.uniform(-kPi / 2, kPi / 2);  // of the proximal end above horizontal
       const Vec3 perp = rng.unit_vector().cross(b).normalized();
-      const Vec3 up = b * std::sin(elevation) + perp * std::cos(elevation);
+      const Vec3 up = b * test::portable_sin(elevation) + perp * test::portable_cos(elevation);
       Vec3 out = Vec3::Constant(9.0);
       const bool ok = sign_pronation_axis_proximal(b, 9.81 * up, out);
-      if (std::fabs(std::sin(elevation)) < 0.17) {
+      if (std::fabs(test::portable_sin(elevation)) < 0.17) {
         EXPECT_FALSE(ok);
         EXPECT_EQ(out, Vec3::Constant(9.0));
       } else {
         ASSERT_TRUE(ok);
         EXPECT_GT(out.dot(up), 0.0);
-        EXPECT_EQ(out, std::sin(elevation) > 0.0 ? b : Vec3(-b));
+        EXPECT_EQ(out, test::portable_sin(elevation) > 0.0 ? b : Vec3(-b));
       }
     }
   }
@@ -407,15 +415,15 @@ TEST(ElbowAngles, AnatomicalSignConventionsEndToEnd) {
       const Mat3 mount_fore = rng.rotation();
       const double heading = rng.uniform(-kPi, kPi);
       const Vec3 tilt_axis = rng.unit_vector();
-      const Mat3 upper_seg = (Eigen::AngleAxisd(heading, Vec3::UnitZ()) *
-                              Eigen::AngleAxisd(rng.uniform(0.0, 10.0) * kRadPerDeg, tilt_axis))
+      const Mat3 upper_seg = (test::angle_axis(heading, Vec3::UnitZ()) *
+                              test::angle_axis(rng.uniform(0.0, 10.0) * kRadPerDeg, tilt_axis))
                                  .toRotationMatrix();
       const Mat3 carrying_offset =
-          Eigen::AngleAxisd((right_arm ? 12.0 : -12.0) * kRadPerDeg, Vec3::UnitX()).toRotationMatrix();
+          test::angle_axis((right_arm ? 12.0 : -12.0) * kRadPerDeg, Vec3::UnitX()).toRotationMatrix();
       auto r_upper_from_fore = [&](double flexion, double pronation) {
         const double twist = right_arm ? pronation : -pronation;
-        const Mat3 fore_seg = upper_seg * Eigen::AngleAxisd(flexion, -Vec3::UnitY()).toRotationMatrix() *
-                              carrying_offset * Eigen::AngleAxisd(twist, Vec3::UnitZ()).toRotationMatrix();
+        const Mat3 fore_seg = upper_seg * test::angle_axis(flexion, -Vec3::UnitY()).toRotationMatrix() *
+                              carrying_offset * test::angle_axis(twist, Vec3::UnitZ()).toRotationMatrix();
         const Mat3 r1 = upper_seg * mount_upper;
         const Mat3 r2 = fore_seg * mount_fore;
         return std::pair<Mat3, Mat3>(r1, r2);
@@ -433,11 +441,11 @@ TEST(ElbowAngles, AnatomicalSignConventionsEndToEnd) {
 
       // Zero pose from the detector (arm hanging, MTw-class noise).
       ZeroPoseDetector det;
-      std::normal_distribution<double> n(0.0, 1.0);
+      test::Normal n(0.0, 1.0);
       auto noise = [&](double sd) { return Vec3(n(rng.gen) * sd, n(rng.gen) * sd, n(rng.gen) * sd); };
       const auto [r1_zero, r2_zero] = r_upper_from_fore(0.0, 0.0);
       for (int i = 0; i < 150; ++i) {
-        const Quat jitter(Eigen::AngleAxisd(0.05 * kRadPerDeg, rng.unit_vector()));
+        const Quat jitter(test::angle_axis(0.05 * kRadPerDeg, rng.unit_vector()));
         det.update(noise(0.0017), r1_zero.transpose() * Vec3::UnitZ() * kGravity_m_s2 + noise(0.03),
                    noise(0.0017), r2_zero.transpose() * Vec3::UnitZ() * kGravity_m_s2 + noise(0.03),
                    Quat(r1_zero.transpose() * r2_zero) * jitter);
@@ -487,8 +495,11 @@ TEST(ElbowAngles, PortableTrigMatchesLongDouble) {
     Rng rng(seed);
     for (int i = 0; i < 20000; ++i) {
       // Magnitudes over many decades, all sign combinations.
-      const double y = std::ldexp(rng.uniform(-1.0, 1.0), static_cast<int>(rng.uniform(-30, 30)));
-      const double x = std::ldexp(rng.uniform(-1.0, 1.0), static_cast<int>(rng.uniform(-30, 30)));
+      // Sequenced: the exponent first, as GCC evaluates the arguments on x86-64.
+      const int ey = static_cast<int>(rng.uniform(-30, 30));
+      const double y = std::ldexp(rng.uniform(-1.0, 1.0), ey);
+      const int ex = static_cast<int>(rng.uniform(-30, 30));
+      const double x = std::ldexp(rng.uniform(-1.0, 1.0), ex);
       const double got = portable_atan2(y, x);
       worst_atan2 = std::max(worst_atan2, ulps(got, std::atan2(static_cast<long double>(y),
                                                                static_cast<long double>(x))));

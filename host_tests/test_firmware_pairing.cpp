@@ -8,6 +8,7 @@
 #include <random>
 
 #include "elbowcal/firmware/pairing.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace {
 
@@ -35,8 +36,8 @@ struct DriftingChip {
 using Signal = Vec3 (*)(double);
 Vec3 linear_signal(double t) { return Vec3(0.5 + 2.0 * t, -1.0 + 0.25 * t, 3.0 - t); }
 Vec3 sine_signal(double t) {
-  return Vec3(std::sin(2.0 * elbowcal::kPi * 1.0 * t), std::cos(2.0 * elbowcal::kPi * 0.7 * t),
-              0.3 * std::sin(2.0 * elbowcal::kPi * 1.3 * t + 0.4));
+  return Vec3(elbowcal::test::portable_sin(2.0 * elbowcal::kPi * 1.0 * t), elbowcal::test::portable_cos(2.0 * elbowcal::kPi * 0.7 * t),
+              0.3 * elbowcal::test::portable_sin(2.0 * elbowcal::kPi * 1.3 * t + 0.4));
 }
 
 ImuSample make_sample(Signal f, double t_s, double scale) {
@@ -125,7 +126,11 @@ TEST(FirmwarePairing, SmoothSignalsWithinInterpolationBound) {
   for (int trial = 0; trial < 5; ++trial) {
     std::uniform_real_distribution<double> ppm(-20000.0, 20000.0);
     std::uniform_int_distribution<int64_t> phase(0, 9'000'000);
-    const RunResult r = run(sine_signal, {104.0, ppm(rng), phase(rng)}, {104.0, ppm(rng), phase(rng)}, 20.0,
+    // Sequenced: the second chip first, as GCC evaluates the arguments on x86-64 (the order of
+    // function arguments is unspecified; test_portable_inputs.hpp).
+    const DriftingChip fore{104.0, ppm(rng), phase(rng)};
+    const DriftingChip upper{104.0, ppm(rng), phase(rng)};
+    const RunResult r = run(sine_signal, upper, fore, 20.0,
                             2'000'000);
     EXPECT_LT(r.max_err_upper, bound);
     EXPECT_LT(r.max_err_fore, bound);

@@ -7,6 +7,7 @@
 
 #include "elbowcal/fixed_point.hpp"
 #include "elbowcal/orientation_filter.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace elbowcal {
 namespace {
@@ -152,15 +153,15 @@ TEST(FixedPoint, FilterHeadroom2000DpsAnd16g) {
     for (int i = 0; i < 60 * 100; ++i) {
       // Bursts of 2000 deg/s about random axes, separated by slow motion.
       const bool burst = (i / 100) % 5 == 2;
-      Vec3 rate = Vec3(u(rng), u(rng), u(rng)).normalized() * ((burst ? 2000.0 : 20.0) * kRadPerDeg);
+      Vec3 rate = elbowcal::test::draw3(u, rng).normalized() * ((burst ? 2000.0 : 20.0) * kRadPerDeg);
       if (burst) rate = Vec3(1.0, 0.5, -0.3).normalized() * (2000.0 * kRadPerDeg);
-      q_true = q_true * Quat(Eigen::AngleAxisd(rate.norm() * ts, rate.normalized()));
+      q_true = q_true * Quat(test::angle_axis(rate.norm() * ts, rate.normalized()));
       q_true.normalize();
       const Mat3 r_se = q_true.toRotationMatrix().transpose();
       Vec3 acc = r_se * Vec3(0.0, 0.0, kGravity_m_s2);
       // Impacts: +15 g then -15 g in a random earth direction (a push and its stop), the first one
       // on the very first sample (the start-up must cope with it).
-      if (i % 50 == 0) tap_enu = Vec3(u(rng), u(rng), u(rng)).normalized() * (15.0 * kGravity_m_s2);
+      if (i % 50 == 0) tap_enu = elbowcal::test::draw3(u, rng).normalized() * (15.0 * kGravity_m_s2);
       if (i % 50 == 0) acc += r_se * tap_enu;
       if (i % 50 == 1) acc -= r_se * tap_enu;
       // Clip like a +-16 g / +-2000 deg/s sensor.

@@ -15,6 +15,7 @@
 
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "test_joint_axis_estimator_synth.hpp"
+#include "test_portable_inputs.hpp"
 
 // Counting global allocator: the no-heap test checks that push()+step() never allocate.
 namespace {
@@ -94,8 +95,8 @@ void fill(Est& est, axis_synth::Arm& arm, int samples) {
 }
 
 Vec3 random_unit(std::mt19937_64& rng) {
-  std::normal_distribution<double> g(0.0, 1.0);
-  return Vec3(g(rng), g(rng), g(rng)).normalized();
+  test::Normal g(0.0, 1.0);
+  return elbowcal::test::draw3(g, rng).normalized();
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -300,10 +301,12 @@ TEST(JointAxisEstimatorDegenerate, RestAfterMotionFreezesTheEstimate) {
   Quat qf;
   arm.truth(cfg.rest_s + 10.0, qu, qf);
   std::mt19937_64 rng(5);
-  std::normal_distribution<double> g(0.0, 0.1 * kRadPerDeg);
+  test::Normal g(0.0, 0.1 * kRadPerDeg);
   int holds_at_rest = 0;
   for (int k = 0; k < 1000; ++k) {
-    est.push(Vec3(g(rng), g(rng), g(rng)), Vec3(g(rng), g(rng), g(rng)), qu, qf);
+    const Vec3 gyr_fore = elbowcal::test::draw3(g, rng);  // sequenced, the last argument first (x86-64's order)
+    const Vec3 gyr_upper = elbowcal::test::draw3(g, rng);
+    est.push(gyr_upper, gyr_fore, qu, qf);
     const auto rep = est.step();
     if (k >= 30) {
       EXPECT_FALSE(rep.updated);
@@ -448,13 +451,15 @@ TEST(JointAxisEstimatorDegenerate, NonFiniteSamplesAreRejectedAndHarmless) {
 TEST(JointAxisEstimatorDegenerate, GarbageRatesNeverProduceNaN) {
   // Huge, zero and random rates with random orientations: whatever the estimate, it stays finite.
   std::mt19937_64 rng(111);
-  std::normal_distribution<double> g(0.0, 1.0);
+  test::Normal g(0.0, 1.0);
   Estimator est;
   for (int k = 0; k < 3000; ++k) {
     const double scale = (k / 300) % 3 == 0 ? 1e6 : ((k / 300) % 3 == 1 ? 0.0 : 3.0);
-    const Quat qu(Eigen::Vector4d(g(rng), g(rng), g(rng), g(rng)).normalized());
-    const Quat qf(Eigen::Vector4d(g(rng), g(rng), g(rng), g(rng)).normalized());
-    est.push(scale * Vec3(g(rng), g(rng), g(rng)), scale * Vec3(g(rng), g(rng), g(rng)), qu, qf);
+    const Quat qu(elbowcal::test::draw4(g, rng).normalized());
+    const Quat qf(elbowcal::test::draw4(g, rng).normalized());
+    const Vec3 gyr_fore = elbowcal::test::draw3(g, rng);  // sequenced, the last argument first (x86-64's order)
+    const Vec3 gyr_upper = elbowcal::test::draw3(g, rng);
+    est.push(scale * gyr_upper, scale * gyr_fore, qu, qf);
     est.step();
     ASSERT_TRUE(est.flexion_axis().allFinite()) << k;
     ASSERT_TRUE(est.pronation_axis().allFinite()) << k;

@@ -13,6 +13,7 @@
 
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "test_joint_axis_estimator_synth.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace {
 
@@ -55,10 +56,10 @@ TEST(JointAxisEstimatorHeading, GradientMatchesCentralDifferences) {
       est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
     }
     std::mt19937_64 rng(seed);
-    std::normal_distribution<double> g(0.0, 1.0);
+    test::Normal g(0.0, 1.0);
     for (int trial = 0; trial < 4; ++trial) {
-      const Vec3 a = Vec3(g(rng), g(rng), g(rng)).normalized();
-      const Vec3 b = Vec3(g(rng), g(rng), g(rng)).normalized();
+      const Vec3 a = elbowcal::test::draw3(g, rng).normalized();
+      const Vec3 b = elbowcal::test::draw3(g, rng).normalized();
       const double d = 3.0 * g(rng);
       const auto ev = est->evaluate(a, b, d);
       ASSERT_EQ(ev.degenerate_samples, 0);

@@ -6,6 +6,10 @@
 // mounting with angle(a, R0 b) in [70, 110] deg like a real elbow. The upper arm's sensor turns
 // slowly in every degree of freedom. Gyros are body rates plus white noise; the orientations get a
 // Gauss-Markov error (a filter's slowly varying error) plus white noise.
+//
+// Portable (docs/cross.md): the random numbers, sin/cos/exp and the axis-angle conversions come from
+// test_portable_inputs.hpp, not libm or std::normal_distribution, so a seed gives the same samples on
+// x86-64, aarch64 and armhf.
 #pragma once
 
 #include <cmath>
@@ -13,6 +17,7 @@
 #include <random>
 
 #include "elbowcal/types.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace elbowcal::axis_synth {
 
@@ -47,23 +52,23 @@ struct Sample {
   bool moving = false;
 };
 
-inline Quat rot(const Vec3& axis, double angle_rad) { return Quat(Eigen::AngleAxisd(angle_rad, axis.normalized())); }
+inline Quat rot(const Vec3& axis, double angle_rad) { return test::angle_axis(angle_rad, axis.normalized()); }
 
 class Arm {
  public:
   explicit Arm(const Config& c) : cfg_(c), rng_(c.seed) {
-    std::normal_distribution<double> g(0.0, 1.0);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
+    test::Normal g(0.0, 1.0);
+    test::Uniform u(0.0, 1.0);
     const auto unit = [&] {
-      Vec3 v(g(rng_), g(rng_), g(rng_));
+      Vec3 v = elbowcal::test::draw3(g, rng_);
       return Vec3(v.normalized());
     };
-    const auto random_rotation = [&] { return Quat(Eigen::Vector4d(g(rng_), g(rng_), g(rng_), g(rng_)).normalized()); };
+    const auto random_rotation = [&] { return Quat(elbowcal::test::draw4(g, rng_).normalized()); };
     flexion_axis_ = unit();
     pronation_axis_ = unit();
     const double gamma = (c.axes_angle_deg >= 0.0 ? c.axes_angle_deg : 70.0 + 40.0 * u(rng_)) * kRadPerDeg;
     Vec3 perp = flexion_axis_.cross(unit()).normalized();
-    const Vec3 target = std::cos(gamma) * flexion_axis_ + std::sin(gamma) * perp;
+    const Vec3 target = test::portable_cos(gamma) * flexion_axis_ + test::portable_sin(gamma) * perp;
     r0_ = Quat::FromTwoVectors(pronation_axis_, target) * rot(pronation_axis_, 2.0 * kPi * u(rng_));
     mount_upper_ = random_rotation();
     for (int i = 0; i < 3; ++i) {
@@ -93,16 +98,18 @@ class Arm {
       arm = Quat::FromTwoVectors(mount_upper_ * flexion_axis_, Vec3::UnitZ());
     } else if (cfg_.arm_moves) {
       double ang[3];
-      for (int i = 0; i < 3; ++i) ang[i] = arm_amp_[i] * (std::sin(2.0 * kPi * arm_freq_[i] * tau + arm_phase_[i]) - std::sin(arm_phase_[i]));
+      for (int i = 0; i < 3; ++i) {
+        ang[i] = arm_amp_[i] * (test::portable_sin(2.0 * kPi * arm_freq_[i] * tau + arm_phase_[i]) - test::portable_sin(arm_phase_[i]));
+      }
       arm = rot(Vec3::UnitZ(), ang[0]) * rot(Vec3::UnitY(), ang[1]) * rot(Vec3::UnitX(), ang[2]);
     }
     const double w1 = 2.0 * kPi * f_flex_ * tau;
     const double w2 = 2.0 * kPi * f_pro_ * tau;
     const double flex = cfg_.flexion_moves
-                            ? cfg_.flexion_amplitude_deg * kRadPerDeg * (0.75 * std::sin(w1 + ph_flex_) + 0.25 * std::sin(1.7 * w1) - 0.75 * std::sin(ph_flex_))
+                            ? cfg_.flexion_amplitude_deg * kRadPerDeg * (0.75 * test::portable_sin(w1 + ph_flex_) + 0.25 * test::portable_sin(1.7 * w1) - 0.75 * test::portable_sin(ph_flex_))
                             : 0.0;
     const double pro = cfg_.pronation_moves
-                           ? cfg_.pronation_amplitude_deg * kRadPerDeg * (0.75 * std::sin(w2 + ph_pro_) + 0.25 * std::sin(1.3 * w2) - 0.75 * std::sin(ph_pro_))
+                           ? cfg_.pronation_amplitude_deg * kRadPerDeg * (0.75 * test::portable_sin(w2 + ph_pro_) + 0.25 * test::portable_sin(1.3 * w2) - 0.75 * test::portable_sin(ph_pro_))
                            : 0.0;
     q_upper = arm * mount_upper_;
     const Quat rel = rot(flexion_axis_, flex) * r0_ * rot(pronation_axis_, pro);
@@ -119,16 +126,16 @@ class Arm {
     truth(s.t_s, qu, qf);
     s.gyr_upper_rad_s = body_rate(s.t_s, true) + gyro_noise();
     s.gyr_fore_rad_s = body_rate(s.t_s, false) + gyro_noise();
-    const double a = std::exp(-1.0 / (cfg_.rate_hz * cfg_.orientation_error_tau_s));
+    const double a = test::exp(-1.0 / (cfg_.rate_hz * cfg_.orientation_error_tau_s));
     const double drive = cfg_.orientation_error_deg * kRadPerDeg * std::sqrt(1.0 - a * a);
-    std::normal_distribution<double> g(0.0, 1.0);
+    test::Normal g(0.0, 1.0);
     for (int i = 0; i < 3; ++i) {
       err_upper_[i] = a * err_upper_[i] + drive * g(rng_);
       err_fore_[i] = a * err_fore_[i] + drive * g(rng_);
     }
     const double white = cfg_.orientation_white_deg * kRadPerDeg;
-    const Vec3 eu = err_upper_ + white * Vec3(g(rng_), g(rng_), g(rng_));
-    const Vec3 ef = err_fore_ + white * Vec3(g(rng_), g(rng_), g(rng_));
+    const Vec3 eu = err_upper_ + white * elbowcal::test::draw3(g, rng_);
+    const Vec3 ef = err_fore_ + white * elbowcal::test::draw3(g, rng_);
     s.q_upper = qu * small(eu);
     s.q_fore = rot(Vec3::UnitZ(), heading_error_rad(s.t_s)) * qf * small(ef);
     s.moving = s.t_s >= cfg_.rest_s;
@@ -136,11 +143,7 @@ class Arm {
   }
 
   /// Rotation by the rotation vector v [rad].
-  static Quat small(const Vec3& v) {
-    const double n = v.norm();
-    if (n < 1e-15) return Quat::Identity();
-    return Quat(Eigen::AngleAxisd(n, v / n));
-  }
+  static Quat small(const Vec3& v) { return test::rotation_vector(v); }
 
  private:
   Vec3 body_rate(double t, bool upper) const {
@@ -149,13 +152,15 @@ class Arm {
     truth(t - h, a_u, a_f);
     truth(t + h, b_u, b_f);
     const Quat d = upper ? (a_u.conjugate() * b_u) : (a_f.conjugate() * b_f);
-    const Eigen::AngleAxisd aa(d.normalized());
-    return aa.axis() * (aa.angle() / (2.0 * h));
+    double angle = 0.0;
+    Vec3 axis = Vec3::UnitX();
+    test::to_angle_axis(d.normalized(), angle, axis);
+    return axis * (angle / (2.0 * h));
   }
 
   Vec3 gyro_noise() {
-    std::normal_distribution<double> g(0.0, cfg_.gyro_noise_deg_s * kRadPerDeg);
-    return Vec3(g(rng_), g(rng_), g(rng_));
+    test::Normal g(0.0, cfg_.gyro_noise_deg_s * kRadPerDeg);
+    return elbowcal::test::draw3(g, rng_);
   }
 
   Config cfg_;
@@ -178,7 +183,7 @@ class Arm {
 
 /// Sign-agnostic angle between axes [deg].
 inline double axis_error_deg(const Vec3& estimate, const Vec3& truth) {
-  return std::atan2(estimate.cross(truth).norm(), std::abs(estimate.dot(truth))) * kDegPerRad;
+  return portable_atan2(estimate.cross(truth).norm(), std::abs(estimate.dot(truth))) * kDegPerRad;
 }
 
 }  // namespace elbowcal::axis_synth

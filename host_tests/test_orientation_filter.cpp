@@ -1,4 +1,6 @@
 // OrientationFilter<T> on synthetic data with known truth: constant rotation + gravity + field + bias.
+// The inputs and the error measures are portable (test_portable_inputs.hpp: no libm, no
+// std::normal_distribution), so every test sees the same numbers on x86-64, aarch64 and armhf.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,6 +8,7 @@
 #include <random>
 
 #include "elbowcal/orientation_filter.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace elbowcal {
 namespace {
@@ -29,10 +32,10 @@ struct Synthetic {
   Sample next() {
     // Exact integration of a constant body rate.
     const double angle = rate_rad_s.norm() * ts;
-    if (angle > 0.0) q_true = q_true * Quat(Eigen::AngleAxisd(angle, rate_rad_s.normalized()));
+    if (angle > 0.0) q_true = q_true * test::angle_axis(angle, rate_rad_s.normalized());
     q_true.normalize();
-    std::normal_distribution<double> n(0.0, 1.0);
-    auto noise = [&](double sigma) -> Vec3 { return Vec3(n(rng), n(rng), n(rng)) * sigma; };
+    test::Normal n(0.0, 1.0);
+    auto noise = [&](double sigma) -> Vec3 { return elbowcal::test::draw3(n, rng) * sigma; };
     const Mat3 r_es = q_true.toRotationMatrix();
     Sample s;
     s.gyr = rate_rad_s + bias_rad_s + noise(gyr_noise);
@@ -42,20 +45,19 @@ struct Synthetic {
   }
 };
 
-double angle_deg(const Quat& a, const Quat& b) {
-  const double w = std::fabs((a * b.conjugate()).w());
-  return 2.0 * std::acos(std::min(1.0, w)) * kDegPerRad;
-}
+double angle_deg(const Quat& a, const Quat& b) { return test::angle_between(a, b) * kDegPerRad; }
 
+/// The tilt part of the error e = est truth^-1 = (heading about z) (tilt): 2 acos(sqrt(w^2 + z^2)).
 double inclination_deg(const Quat& est, const Quat& truth) {
   const Quat e = est * truth.conjugate();
-  const double c = std::sqrt(e.w() * e.w() + e.z() * e.z());
-  return 2.0 * std::acos(std::min(1.0, c)) * kDegPerRad;
+  const double c = std::min(1.0, std::sqrt(e.w() * e.w() + e.z() * e.z()));
+  const double s = std::sqrt(e.x() * e.x() + e.y() * e.y());
+  return 2.0 * portable_atan2(s, c) * kDegPerRad;
 }
 
 Quat random_orientation(std::mt19937& rng) {
-  std::normal_distribution<double> n(0.0, 1.0);
-  Quat q(n(rng), n(rng), n(rng), n(rng));
+  test::Normal n(0.0, 1.0);
+  Quat q = elbowcal::test::draw_quat(n, rng);
   q.normalize();
   return q;
 }
@@ -82,10 +84,10 @@ Synthetic moving_sim(unsigned seed) {
   Synthetic sim;
   sim.rng.seed(seed);
   sim.q_true = random_orientation(rng);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  test::Uniform u(-1.0, 1.0);
   // 30 deg/s about a random axis; bias up to 0.6 deg/s per axis (a MEMS gyro after turn-on).
-  sim.rate_rad_s = Vec3(u(rng), u(rng), u(rng)).normalized() * (30.0 * kRadPerDeg);
-  sim.bias_rad_s = Vec3(u(rng), u(rng), u(rng)) * (0.6 * kRadPerDeg);
+  sim.rate_rad_s = elbowcal::test::draw3(u, rng).normalized() * (30.0 * kRadPerDeg);
+  sim.bias_rad_s = elbowcal::test::draw3(u, rng) * (0.6 * kRadPerDeg);
   sim.gyr_noise = 0.003;
   sim.acc_noise = 0.05;
   sim.mag_noise = 0.3;
@@ -199,12 +201,12 @@ TEST(OrientationFilter, ToleratesLinearAccelerationBursts) {
   for (unsigned seed = 41; seed <= 43; ++seed) {
     FilterRun<double> run(moving_sim(seed));
     std::mt19937 rng(seed);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    test::Uniform u(-1.0, 1.0);
     double worst = 0.0;
     Vec3 tap_enu = Vec3::Zero();
     for (int i = 0; i < 60 * 100; ++i) {
       auto s = run.sim.next();
-      if (i % 100 == 0) tap_enu = Vec3(u(rng), u(rng), u(rng)).normalized() * (16.0 * kGravity_m_s2);
+      if (i % 100 == 0) tap_enu = elbowcal::test::draw3(u, rng).normalized() * (16.0 * kGravity_m_s2);
       const Mat3 r_se = run.sim.q_true.toRotationMatrix().transpose();
       if (i % 100 == 0) s.acc += r_se * tap_enu;
       if (i % 100 == 1) s.acc -= r_se * tap_enu;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "elbowcal/recording/output_csv.hpp"
+#include "test_portable_inputs.hpp"
 
 // Counts heap allocations, to show that formatting a row does not allocate.
 namespace {
@@ -177,7 +178,7 @@ TEST(OutputCsv, IdenticalRecordsGiveIdenticalBytesInFiles) {
     OutputCsvWriter w(f, OutputFormat::csv);
     EXPECT_TRUE(w.write_header());
     std::mt19937 rng(seed);
-    std::normal_distribution<double> d(0.0, 50.0);
+    test::Normal d(0.0, 50.0);
     for (int i = 0; i < 500; ++i) {
       OutputRecord r;
       r.tracker.t_s = 0.01 * i;
@@ -186,8 +187,8 @@ TEST(OutputCsv, IdenticalRecordsGiveIdenticalBytesInFiles) {
       r.tracker.pronation_deg = d(rng);
       r.tracker.carrying_deg = d(rng);
       r.tracker.axes_valid = i % 7 != 0;
-      r.tracker.flexion_axis_upper = Vec3(d(rng), d(rng), d(rng)).normalized();
-      r.tracker.pronation_axis_fore = Vec3(d(rng), d(rng), d(rng)).normalized();
+      r.tracker.flexion_axis_upper = elbowcal::test::draw3(d, rng).normalized();
+      r.tracker.pronation_axis_fore = elbowcal::test::draw3(d, rng).normalized();
       r.tracker.quality = std::abs(d(rng)) / 200.0;
       r.tracker.state = static_cast<TrackerState>(i % 3);
       r.tracker.hold = static_cast<HoldReason>(i % 7);
@@ -266,13 +267,13 @@ TEST(OutputCsv, WriteReportsFailure) {
 TEST(Accuracy, AxisErrorIsSignInvariantAndExact) {
   for (const unsigned seed : {1u, 2u, 3u, 4u}) {
     std::mt19937 rng(seed);
-    std::normal_distribution<double> d(0.0, 1.0);
+    test::Normal d(0.0, 1.0);
     std::uniform_real_distribution<double> angle(0.0, 90.0);
     for (int i = 0; i < 200; ++i) {
-      const Vec3 truth = Vec3(d(rng), d(rng), d(rng)).normalized();
-      const Vec3 perp = truth.cross(Vec3(d(rng), d(rng), d(rng))).normalized();
+      const Vec3 truth = elbowcal::test::draw3(d, rng).normalized();
+      const Vec3 perp = truth.cross(elbowcal::test::draw3(d, rng)).normalized();
       const double a_deg = angle(rng);
-      const Vec3 est = std::cos(a_deg * kRadPerDeg) * truth + std::sin(a_deg * kRadPerDeg) * perp;
+      const Vec3 est = test::portable_cos(a_deg * kRadPerDeg) * truth + test::portable_sin(a_deg * kRadPerDeg) * perp;
       EXPECT_NEAR(axis_error_deg(est, truth), a_deg, 1e-6);
       EXPECT_NEAR(axis_error_deg(-est, truth), a_deg, 1e-6);
       EXPECT_NEAR(axis_error_deg(3.0 * est, -0.5 * truth), a_deg, 1e-6);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "elbowcal/recording/recording_reader.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace {
 
@@ -110,7 +111,7 @@ TEST(RecordingReader, AnyColumnOrderUnknownColumnsIgnored) {
     cols.push_back("label");
     cols.push_back("");  // an unnamed column is ignored too
     std::shuffle(cols.begin(), cols.end(), rng);
-    std::normal_distribution<double> value(0.0, 3.0);
+    test::Normal value(0.0, 3.0);
     std::string text = "# seed " + std::to_string(seed) + "\n";
     for (std::size_t i = 0; i < cols.size(); ++i) text += (i ? "," : "") + cols[i];
     text += "\n";

@@ -70,7 +70,11 @@ PairedSample random_sample(std::mt19937_64& rng, double t) {
   // Doubles with random bits over a wide exponent range, to exercise every digit count.
   std::uniform_real_distribution<double> mant(-1.0, 1.0);
   std::uniform_int_distribution<int> expo(-320, 300);
-  auto value = [&] { return std::ldexp(mant(rng), expo(rng) / 10); };
+  auto value = [&] {  // sequenced (argument order is unspecified): the exponent first, as on x86-64
+    const int e = expo(rng) / 10;
+    const double m = mant(rng);
+    return std::ldexp(m, e);
+  };
   PairedSample s;
   s.t_s = t;
   for (ImuSample* imu : {&s.upper, &s.fore}) {

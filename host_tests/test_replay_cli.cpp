@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "test_emulator.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace {
 
@@ -86,7 +87,7 @@ struct Recording {
 /// A plausible recording: rest, then motion about two axes. Values from `seed`.
 std::string make_recording(int rows, unsigned seed, const Recording& opt = {}) {
   std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, 0.002);
+  elbowcal::test::Normal noise(0.0, 0.002);
   std::string s = "# synthetic, seed " + std::to_string(seed) + "\n" + kHeader;
   if (opt.mag) s += ",mag1_x,mag1_y,mag1_z,mag2_x,mag2_y,mag2_z";
   if (opt.truth) {
@@ -99,9 +100,9 @@ std::string make_recording(int rows, unsigned seed, const Recording& opt = {}) {
     const double moving = i > 200 ? 1.0 : 0.0;
     const double w = 2.0 * 3.14159265358979 * 1.0;
     std::vector<double> v = {
-        moving * 0.8 * std::cos(w * t) + noise(rng), noise(rng), noise(rng),
+        moving * 0.8 * elbowcal::test::portable_cos(w * t) + noise(rng), noise(rng), noise(rng),
         noise(rng), noise(rng), 9.81 + noise(rng),
-        moving * 0.8 * std::cos(w * t) + noise(rng), moving * 1.2 * std::sin(w * t) + noise(rng), noise(rng),
+        moving * 0.8 * elbowcal::test::portable_cos(w * t) + noise(rng), moving * 1.2 * elbowcal::test::portable_sin(w * t) + noise(rng), noise(rng),
         noise(rng), noise(rng), 9.81 + noise(rng)};
     s += shortest(t);
     for (std::size_t k = 0; k < v.size(); ++k) {
@@ -112,9 +113,9 @@ std::string make_recording(int rows, unsigned seed, const Recording& opt = {}) {
     if (opt.mag) s += ",20,0,-40,20.5,0.1,-39";
     if (opt.truth) {
       s += ',';
-      s += shortest(moving * 40.0 * std::sin(w * t));
+      s += shortest(moving * 40.0 * elbowcal::test::portable_sin(w * t));
       s += ',';
-      s += shortest(moving * 60.0 * std::cos(w * t));
+      s += shortest(moving * 60.0 * elbowcal::test::portable_cos(w * t));
       s += ",1,0,0,0,1,0";
     }
     s += "\n";

@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "elbowcal/sim/arm_simulator.hpp"
+#include "test_emulator.hpp"
+#include "test_portable_inputs.hpp"
 
 namespace {
 
@@ -115,8 +117,11 @@ TEST(Sim, SampleTimesAndCount) {
 // The gyro must be the derivative of the orientation: integrating the noise-free rate (RK4 at 500 Hz)
 // reproduces the simulator's orientation over 60 s.
 TEST(Sim, GyroIntegratesToOrientation) {
+  // Under an emulator (cross builds) one seed per speed instead of three: the same 60 s, the same bound.
+  const std::vector<uint64_t> seeds = test::under_emulator() ? std::vector<uint64_t>{11ULL}
+                                                             : std::vector<uint64_t>{11ULL, 12ULL, 13ULL};
   for (double speed : {0.5, 1.0, 2.0}) {
-    for (uint64_t seed : {11ULL, 12ULL, 13ULL}) {
+    for (uint64_t seed : seeds) {
       SimParams p = noise_free(seed, 60.0);
       p.motion.speed = speed;
       const ArmSimulator sim(p);
@@ -280,8 +285,8 @@ TEST(Sim, TruthAnglesDecomposeRelativeOrientation) {
       for (double t = 2.0; t < 20.0; t += 0.29) {
         const PhysicalState s = sim.physical_at(t);
         const Quat rel = (s.upper.orientation.conjugate() * s.fore.orientation) * r12_zero.conjugate();
-        const Quat expected = Quat(Eigen::AngleAxisd(s.flexion_true_deg * kRadPerDeg, a)) *
-                              Quat(Eigen::AngleAxisd(side_sign * s.pronation_true_deg * kRadPerDeg, b_zero));
+        const Quat expected = Quat(test::angle_axis(s.flexion_true_deg * kRadPerDeg, a)) *
+                              Quat(test::angle_axis(side_sign * s.pronation_true_deg * kRadPerDeg, b_zero));
         EXPECT_LT(angle_deg(rel, expected), 1e-9) << "seed " << seed << " t " << t;
       }
     }
@@ -306,9 +311,9 @@ TEST(Sim, AnatomicalGeometryAcrossSeeds) {
     const Quat upper_arm = s.upper.orientation * m.mounting_upper.conjugate();
     const Quat forearm = s.fore.orientation * m.mounting_fore.conjugate();
     EXPECT_LT((forearm * Vec3(0.0, -1.0, 0.0)).z(), -0.3);
-    EXPECT_LT((upper_arm * Vec3(0.0, -1.0, 0.0)).z(), -std::cos(15.0 * kRadPerDeg) + 1e-9);
+    EXPECT_LT((upper_arm * Vec3(0.0, -1.0, 0.0)).z(), -test::portable_cos(15.0 * kRadPerDeg) + 1e-9);
     // Positive flexion moves the forearm anteriorly (+x of U).
-    const Vec3 flexed = Eigen::AngleAxisd(0.3, m.flexion_axis_segment) * Vec3(0.0, -1.0, 0.0);
+    const Vec3 flexed = test::angle_axis(0.3, m.flexion_axis_segment) * Vec3(0.0, -1.0, 0.0);
     EXPECT_GT(flexed.x(), 0.2);
     mean_axis += sim.flexion_axis_imu1();
   }
@@ -601,7 +606,7 @@ TEST(Sim, SampledGyroDiscretisationFigure) {
       double worst = 0.0;
       auto step = [](const Quat& qq, const Vec3& rotvec) {
         const double angle = rotvec.norm();
-        return angle > 0.0 ? Quat(qq * Quat(Eigen::AngleAxisd(angle, rotvec / angle))).normalized() : qq;
+        return angle > 0.0 ? Quat(qq * Quat(test::angle_axis(angle, rotvec / angle))).normalized() : qq;
       };
       while (sim.next(cur)) {
         const double dt = cur.imu.t_s - prev.imu.t_s;

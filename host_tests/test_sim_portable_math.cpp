@@ -60,7 +60,9 @@ TEST(SimPortableMath, LogMatchesLibm) {
   std::uniform_real_distribution<double> mant(0.5, 1.0);
   std::uniform_int_distribution<int> expo(-1074, 1023);
   for (int i = 0; i < 500000; ++i) {
-    const double x = std::ldexp(mant(rng), i % 4 == 0 ? expo(rng) : expo(rng) / 64);
+    const int e = i % 4 == 0 ? expo(rng) : expo(rng) / 64;  // sequenced: the exponent first, as on x86-64
+    const double m = mant(rng);
+    const double x = std::ldexp(m, e);
     if (x == 0.0 || std::isinf(x)) continue;
     const double r = std::log(x);
     ASSERT_LE(std::abs(portable_log(x) - r), 2.0 * ulp(r)) << "log(" << x << ")";

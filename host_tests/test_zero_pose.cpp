@@ -3,6 +3,7 @@
 #include "elbowcal/zero_pose.hpp"
 
 #include "elbowcal/orientation_filter.hpp"
+#include "test_portable_inputs.hpp"
 
 #include <gtest/gtest.h>
 
@@ -59,8 +60,8 @@ class Feed {
  public:
   explicit Feed(uint64_t seed, double gyro_bias_rad_s = 0.5 * kRadPerDeg) : gen_(seed) {
     std::uniform_real_distribution<double> u(-gyro_bias_rad_s, gyro_bias_rad_s);
-    bias_upper_ = Vec3(u(gen_), u(gen_), u(gen_));
-    bias_fore_ = Vec3(u(gen_), u(gen_), u(gen_));
+    bias_upper_ = elbowcal::test::draw3(u, gen_);
+    bias_fore_ = elbowcal::test::draw3(u, gen_);
     pose = random_pose();
   }
 
@@ -71,7 +72,12 @@ class Feed {
     return p;
   }
   Mat3 random_rotation() {
-    Quat q(normal(), normal(), normal(), normal());
+    // Sequenced, the last component first (x86-64's argument order; test_portable_inputs.hpp).
+    const double z = normal();
+    const double y = normal();
+    const double x = normal();
+    const double w = normal();
+    Quat q(w, x, y, z);
     q.normalize();
     return q.toRotationMatrix();
   }
@@ -95,9 +101,9 @@ class Feed {
     ZeroPoseStatus s;
     for (int i = 0; i < n; ++i) {
       const double phase = 2.0 * kPi * static_cast<double>(i) / 100.0;
-      const Vec3 w1 = upper_moves ? Vec3(axis1 * (rate_rad_s * (0.6 + 0.4 * std::sin(phase))))
+      const Vec3 w1 = upper_moves ? Vec3(axis1 * (rate_rad_s * (0.6 + 0.4 * test::portable_sin(phase))))
                                   : Vec3::Zero();
-      const Vec3 w2 = axis2 * (rate_rad_s * (0.6 + 0.4 * std::cos(phase)));
+      const Vec3 w2 = axis2 * (rate_rad_s * (0.6 + 0.4 * test::portable_cos(phase)));
       pose.r_upper_to_earth = pose.r_upper_to_earth * rotation_vector(w1 * kDt);
       pose.r_fore_to_earth = pose.r_fore_to_earth * rotation_vector(w2 * kDt);
       const Vec3 lin1 = noise3(1.0);  // lever-arm accelerations
@@ -111,13 +117,20 @@ class Feed {
     return s;
   }
 
-  Vec3 random_unit() { return Vec3(normal(), normal(), normal()).normalized(); }
-  Vec3 noise3(double sd) { return Vec3(normal() * sd, normal() * sd, normal() * sd); }
+  // Sequenced, the last component first (x86-64's argument order; test_portable_inputs.hpp).
+  Vec3 normal3() {
+    const double z = normal();
+    const double y = normal();
+    const double x = normal();
+    return Vec3(x, y, z);
+  }
+  Vec3 random_unit() { return normal3().normalized(); }
+  Vec3 noise3(double sd) { return normal3() * sd; }
   Quat small_rotation(double sd_rad) { return Quat(rotation_vector(noise3(sd_rad))); }
   static Mat3 rotation_vector(const Vec3& v) {
     const double angle = v.norm();
     if (angle == 0.0) return Mat3::Identity();
-    return Eigen::AngleAxisd(angle, v / angle).toRotationMatrix();
+    return test::angle_axis(angle, v / angle).toRotationMatrix();
   }
 
   static constexpr double kDt = 0.01;
@@ -128,7 +141,7 @@ class Feed {
   double rel_noise_rad = 0.1 * kRadPerDeg;  // orientation-filter jitter of R(1<-2), per axis
 
  private:
-  double normal() { return std::normal_distribution<double>(0.0, 1.0)(gen_); }
+  double normal() { return test::Normal(0.0, 1.0)(gen_); }
   std::mt19937_64 gen_;
   Vec3 bias_upper_;
   Vec3 bias_fore_;
@@ -356,7 +369,7 @@ TEST(ZeroPose, SlowMotionIsNotStill) {
     const Vec3 drift_axis = feed3.random_unit();
     int rotation_restarts = 0;
     for (int i = 0; i < 1000; ++i) {
-      const Quat drift(Eigen::AngleAxisd(5.0 * kRadPerDeg * 0.01 * i, drift_axis));
+      const Quat drift(test::angle_axis(5.0 * kRadPerDeg * 0.01 * i, drift_axis));
       const ZeroPoseStatus s3 = feed3.still(*det3, drift);
       if (s3.check == StillCheck::relative_rotation_changing) ++rotation_restarts;
       ASSERT_NE(s3.event, ZeroPoseEvent::captured) << i;
@@ -380,7 +393,7 @@ TEST(ZeroPose, TremorIsStillButDriftAndSpikesAreNot) {
     Feed feed(seed);
     const Vec3 tremor_axis = feed.random_unit();
     auto tremor = [&](int i) {
-      return tremor_axis * (6.0 * kRadPerDeg * std::sin(2.0 * kPi * 5.0 * 0.01 * i + 0.3));
+      return tremor_axis * (6.0 * kRadPerDeg * test::portable_sin(2.0 * kPi * 5.0 * 0.01 * i + 0.3));
     };
     auto feed_one = [&](ZeroPoseDetector& det, int i, const Vec3& extra_upper) {
       return det.update(tremor(i) + extra_upper + feed.noise3(0.1 * kRadPerDeg),
@@ -434,7 +447,7 @@ TEST(ZeroPose, QuaternionSignFlipsDoNotCancelTheAverage) {
     if (seed % 2 == 0) {
       const Vec3 axis = feed.random_unit();
       feed.pose.r_fore_to_earth =
-          feed.pose.r_upper_to_earth * Eigen::AngleAxisd(kPi - 1e-3, axis).toRotationMatrix();
+          feed.pose.r_upper_to_earth * test::angle_axis(kPi - 1e-3, axis).toRotationMatrix();
     }
     for (int i = 0; i < 100; ++i) feed.still(*det);
     ASSERT_TRUE(det->has_zero());
@@ -456,8 +469,9 @@ TEST(ZeroPose, AverageAgreesWithMarkleyEigenvectorAverage) {
     Eigen::Matrix4d scatter = Eigen::Matrix4d::Zero();
     for (int i = 0; i < 100; ++i) {
       // One-sided offsets up to 0.8 deg about a fixed axis: a skewed distribution.
-      const double one_sided = 0.8 * kRadPerDeg * std::pow(u(gen), 3.0);
-      const Quat offset(Eigen::AngleAxisd(one_sided, skew_axis));
+      const double x = u(gen);
+      const double one_sided = 0.8 * kRadPerDeg * (x * x * x);
+      const Quat offset(test::angle_axis(one_sided, skew_axis));
       const Quat q = feed.pose.q_upper_from_fore() * offset * feed.small_rotation(feed.rel_noise_rad);
       const Eigen::Vector4d v(q.w(), q.x(), q.y(), q.z());
       scatter += v * v.transpose();
@@ -487,8 +501,8 @@ TEST(ZeroPose, RefinementFollowsASettlingFilterUnlessDisabled) {
       const Vec3 axis = feed.random_unit();
       Quat captured = Quat::Identity();
       for (int i = 0; i < 800; ++i) {
-        const double off = 1.5 * kRadPerDeg * std::exp(-0.01 * i / 1.0);
-        const ZeroPoseStatus s = feed.still(*det, Quat(Eigen::AngleAxisd(off, axis)));
+        const double off = 1.5 * kRadPerDeg * test::exp(-0.01 * i / 1.0);
+        const ZeroPoseStatus s = feed.still(*det, Quat(test::angle_axis(off, axis)));
         ASSERT_EQ(s.check, StillCheck::still) << i;
         if (s.event == ZeroPoseEvent::captured) captured = det->zero_pose().q_upper_from_fore;
         ASSERT_EQ(s.event, i < 99 ? ZeroPoseEvent::none
