@@ -79,6 +79,8 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   a.min_samples = std::max(10, static_cast<int>(std::lround(a.min_samples * scale)));
   a.rest_hold_samples = std::max(3, static_cast<int>(std::lround(a.rest_hold_samples * scale)));
   a.min_moving_samples = std::max(5, static_cast<int>(std::lround(a.min_moving_samples * scale)));
+  a.heading_converge_min_moving_samples =
+      std::max(10, static_cast<int>(std::lround(a.heading_converge_min_moving_samples * scale)));
   return a;
 }
 

@@ -122,6 +122,10 @@ struct JointAxisEstimatorParams {
   double converged_residual_ratio_max = 0.2;
   /// converged(): the three conditions above held for this many consecutive steps [steps]; 50.
   int converged_hold_steps = 50;
+  /// Heading estimated: moving samples the window must hold before convergence [samples], default
+  /// 400 (4 s of the 5 s window at 100 Hz). With delta free, a window of 2-3 s of motion can fit a flexion axis
+  /// 3-4 deg off with a formal std-dev of 0.1 deg; the converged axes' prior would then keep it.
+  int heading_converge_min_moving_samples = 400;
 };
 
 /// Outcome of one step().
@@ -1318,7 +1322,8 @@ class JointAxisEstimator {
     const bool good = state_.flexion_std_deg < params_.converged_std_deg &&
                       state_.pronation_std_deg < params_.converged_std_deg &&
                       state_.residual_ratio < params_.converged_residual_ratio_max &&
-                      (!updated || moved_rad * kDegPerRad < params_.converged_step_deg);
+                      (!updated || moved_rad * kDegPerRad < params_.converged_step_deg) &&
+                      (!estimating_heading() || state_.moving_count >= params_.heading_converge_min_moving_samples);
     state_.converged_run = good ? state_.converged_run + 1 : 0;
     const bool was_converged = state_.converged;
     if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
