@@ -54,7 +54,14 @@ void BM_Tick(benchmark::State& state) {
   std::size_t i = kWarmupTicks;
   for (auto _ : state) {
     benchmark::DoNotOptimize(tracker->tick(samples[i]));
-    if (++i == samples.size()) i = kWarmupTicks;
+    if (++i == samples.size()) {
+      // Wrapping the recording is a jump in time and pose: a fresh, warmed-up tracker, untimed (an
+      // old one would take the jump for a magnetic disturbance and pause its window: auto mode).
+      state.PauseTiming();
+      tracker = std::make_unique<BasicElbowTracker<kWindow>>();
+      for (i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
+      state.ResumeTiming();
+    }
   }
   state.counters["M"] = kWindow;
 }

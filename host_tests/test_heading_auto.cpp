@@ -98,6 +98,30 @@ TEST(HeadingMonitor, IgnoresNonFiniteInputAndUntrustedAxes) {
   EXPECT_FALSE(monitor.observable());
 }
 
+TEST(HeadingMonitor, APermanentStepEndsTheConstraintEpisodeAfterTheTimeout) {
+  // The mag-minus-gyro relation steps by 10 deg and never returns (e.g. a new local field): the
+  // constraint takes over at once, and after max_constraint_s the magnetometers take back with the
+  // reference re-anchored, so the window does not stay paused for good.
+  const Kinematics k;
+  const double dt = 0.01;
+  HeadingMonitor monitor;
+  double switched_at_s = -1.0, back_at_s = -1.0;
+  for (int i = 0; i < 9000; ++i) {
+    const double t = i * dt;
+    monitor.update_reference(t < 10.0 ? 0.0 : 10.0 * kRadPerDeg);
+    const Vec3 w1 = Kinematics::rate(k.upper(t), k.upper(t + dt), dt);
+    const Vec3 w2 = Kinematics::rate(k.fore(t), k.fore(t + dt), dt);
+    monitor.update(w1, w2, k.upper(t + 0.5 * dt), k.fore(t + 0.5 * dt), k.flexion_axis, k.pronation_axis, true);
+    if (switched_at_s < 0.0 && monitor.source() == HeadingSource::constraint) switched_at_s = t;
+    if (switched_at_s >= 0.0 && back_at_s < 0.0 && monitor.source() == HeadingSource::magnetometer) back_at_s = t;
+  }
+  EXPECT_NEAR(switched_at_s, 10.0, 0.05);
+  EXPECT_NEAR(back_at_s, 10.0 + monitor.params().max_constraint_s, 0.05);
+  EXPECT_EQ(monitor.state().timeouts, 1u);
+  EXPECT_EQ(monitor.state().switches, 2u);  // and no new episode: the step is the new reference
+  EXPECT_EQ(monitor.source(), HeadingSource::magnetometer);
+}
+
 struct AutoRun {
   std::vector<TrackerOutput> outputs;
   std::vector<sim::PhysicalState> truth;

@@ -27,6 +27,7 @@ HeadingMonitor::HeadingMonitor(const HeadingMonitorParams& params) : params_(par
   reference_alpha_ = 1.0 - lambda * lambda;
   reference_beta_ = (1.0 - lambda) * (1.0 - lambda);
   warmup_ticks_ = static_cast<uint64_t>(std::max(1.0, std::round(params_.reference_warmup_s * rate_hz)));
+  max_constraint_ticks_ = static_cast<uint32_t>(std::max(1.0, std::round(params_.max_constraint_s * rate_hz)));
   hold_ticks_ = static_cast<uint32_t>(std::max(1.0, std::round(params_.switch_back_hold_s * rate_hz)));
   reset();
 }
@@ -43,9 +44,10 @@ double wrap_pi(double x) {
 
 void HeadingMonitor::update_reference(double h_rad) {
   if (!std::isfinite(h_rad) || std::abs(h_rad) > 100.0) return;
-  if (!state_.reference_started) {
-    state_.reference_level_rad = h_rad;
-    state_.reference_rate_rad_per_tick = 0.0;
+  if (!state_.reference_started || state_.reanchor) {
+    if (!state_.reference_started) state_.reference_rate_rad_per_tick = 0.0;  // a re-anchor keeps the drift rate
+    state_.reanchor = false;
+    state_.reference_level_rad = h_rad - state_.reference_rate_rad_per_tick;
     state_.reference_started = true;
   }
   const double predicted = state_.reference_level_rad + state_.reference_rate_rad_per_tick;
@@ -147,11 +149,18 @@ void HeadingMonitor::update(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_ra
         innovation_deg > params_.switch_to_constraint_deg) {
       state_.source = HeadingSource::constraint;
       state_.agree_ticks = 0;
+      state_.constraint_ticks = 0;
       ++state_.switches;
     }
   } else {
     state_.agree_ticks = innovation_deg < params_.switch_to_magnetometer_deg ? state_.agree_ticks + 1 : 0;
-    if (state_.agree_ticks >= hold_ticks_) {
+    ++state_.constraint_ticks;
+    const bool timed_out = state_.constraint_ticks >= max_constraint_ticks_;
+    if (timed_out) {
+      state_.reanchor = true;  // the present mag-minus-gyro relation becomes the reference
+      ++state_.timeouts;
+    }
+    if (state_.agree_ticks >= hold_ticks_ || timed_out) {
       state_.source = HeadingSource::magnetometer;
       state_.agree_ticks = 0;
       ++state_.switches;

@@ -52,6 +52,12 @@ struct HeadingMonitorParams {
   double switch_to_magnetometer_deg = 1.0; ///< |h - prediction| below which the magnetometers take it back [deg], default 1
   double switch_back_hold_s = 2.0;         ///< how long it must stay below that [s], default 2
   double reference_warmup_s = 5.0;         ///< reference tracking needed before a switch [s], default 5
+  /// Longest constraint episode [s], default 60. A mag-minus-gyro step that never returns (the wearer
+  /// moved to a place with a different local field, a filter was reset, the data jumped) would
+  /// otherwise pause the window for good: after this long the reference is re-anchored to the
+  /// present relation and the magnetometers take back; the disagreement stays visible in
+  /// heading_offset_deg.
+  double max_constraint_s = 60.0;
   double max_step_deg = 10.0;              ///< clamp of one sample's linearised measurement around delta [deg], default 10
   double gyro_gate_rad_s = 0.1;            ///< relative rate below which a sample carries no information [rad/s], default 0.1
 };
@@ -73,6 +79,9 @@ struct HeadingMonitorState {
   double rating = 0.0;             ///< 0..1: observability of delta now (0: held)
   HeadingSource source = HeadingSource::magnetometer;
   uint32_t agree_ticks = 0;        ///< consecutive ticks with |delta| below the switch-back bound
+  uint32_t constraint_ticks = 0;   ///< ticks in the present constraint episode
+  bool reanchor = false;           ///< the next reference update restarts the alpha-beta tracker
+  uint32_t timeouts = 0;           ///< constraint episodes ended by max_constraint_s
   uint32_t switches = 0;           ///< number of source changes so far
   uint64_t samples = 0;            ///< samples that entered the average
 };
@@ -116,6 +125,7 @@ class HeadingMonitor {
   double reference_alpha_ = 0.02;   ///< alpha-beta gains of the reference (critically damped)
   double reference_beta_ = 0.0001;
   uint64_t warmup_ticks_ = 500;
+  uint32_t max_constraint_ticks_ = 6000;  ///< max_constraint_s in ticks
 };
 
 }  // namespace elbowcal
