@@ -245,15 +245,16 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   // auto with magnetometers: while the monitor hands the heading to the constraint, the window and
   // the angles see the forearm's frame turned by the constraint's delta (R1^T Rz(delta) R2).
   const bool monitored = !heading_estimated_;
-  const double applied_delta_rad =
-      heading_in_effect_ == HeadingMode::automatic ? heading_monitor_.applied_delta_rad() : 0.0;
-  const Quat q_fore_applied = applied_delta_rad != 0.0 ? turned_about_vertical(q_fore, applied_delta_rad) : q_fore;
+  const bool constraint_heading =
+      heading_in_effect_ == HeadingMode::automatic && heading_monitor_.source() == HeadingSource::constraint;
+  const Quat q_fore_applied =
+      constraint_heading ? turned_about_vertical(q_fore, heading_monitor_.applied_delta_rad()) : q_fore;
 
   // One optimisation step on the window. While the constraint supplies the heading, the axes were
   // converged on clean data and stay: the window pauses, because stepping the axes on samples
   // corrected by the monitor's delta (itself fitted with these axes) lets both drift together
   // along the direction the joint leaves poorly observed.
-  axes_held_ = applied_delta_rad != 0.0;
+  axes_held_ = constraint_heading;
   if (axes_held_) {
     out.hold = HoldReason::field_disturbed;
   } else {
@@ -288,13 +289,13 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     out.heading_rating = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
     out.heading_source = HeadingSource::constraint;
   } else if (monitored) {
-    if (applied_delta_rad != 0.0) {
+    if (constraint_heading) {
       r_upper_from_fore = (q_upper.conjugate() * q_fore_applied).normalized().toRotationMatrix();
     }
     out.heading_valid = estimator().has_estimate();
     out.heading_offset_deg = heading_monitor_.disagreement_rad() * kDegPerRad;
     out.heading_rating = clamp01(heading_monitor_.rating());
-    out.heading_source = applied_delta_rad != 0.0 ? HeadingSource::constraint : HeadingSource::magnetometer;
+    out.heading_source = constraint_heading ? HeadingSource::constraint : HeadingSource::magnetometer;
     summary_.heading_source_switches = heading_monitor_.state().switches;
   }
   if (out.heading_source == HeadingSource::constraint) ++summary_.constraint_heading_ticks;
