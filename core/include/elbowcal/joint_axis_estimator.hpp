@@ -172,7 +172,6 @@ double minor_rate_rad_s(const Eigen::Matrix3d& second_moment_per_sample);
 /// Sums of one pass over the window (see JointAxisEstimator::pass).
 struct PassSums {
   double cost = 0.0;          ///< sum e^2 at the evaluation point
-  double cost_other = 0.0;    ///< sum e^2 at the second point (cost only)
   Vec5 half_gradient = Vec5::Zero();  ///< sum J_k^T e_k
   Mat5 gauss_newton = Mat5::Zero();   ///< sum J_k^T J_k
   int degenerate = 0;         ///< samples clamped at the evaluation point
@@ -723,13 +722,11 @@ class JointAxisEstimator {
     state_.mean_square_rate = su.trace();
   }
 
-  // One pass over the window: cost, J^T e and J^T J at (a, b) in the tangent bases ta, tb; with
-  // other_too also the cost at (a_other, b_other). Per-sample arithmetic in float, 4 samples per
+  // One pass over the window: cost, J^T e and J^T J at (a, b) in the tangent bases ta, tb. Per-sample arithmetic in float, 4 samples per
   // vector (GCC/Clang vector extensions: plain IEEE +, -, *, / lane by lane, so the bits are the
   // same on SSE2, NEON and scalar VFP); sums in float over blocks of 32 samples, then in double,
   // in a fixed order. Empty slots are zero and contribute nothing.
-  axis_detail::PassSums pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
-                             bool other_too, const Vec3& a_other, const Vec3& b_other) const {
+  axis_detail::PassSums pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb) const {
     using axis_detail::F4;
     using axis_detail::I4;
     const auto f = [](double x) { return static_cast<float>(x); };
@@ -739,23 +736,27 @@ class JointAxisEstimator {
     const float q0 = f(ta(0, 1)), q1 = f(ta(1, 1)), q2 = f(ta(2, 1));  // flexion tangent 2
     const float c0 = f(tb(0, 0)), c1 = f(tb(1, 0)), c2 = f(tb(2, 0));  // pronation tangent 1
     const float e0 = f(tb(0, 1)), e1 = f(tb(1, 1)), e2 = f(tb(2, 1));  // pronation tangent 2
-    const float oa0 = f(a_other[0]), oa1 = f(a_other[1]), oa2 = f(a_other[2]);
-    const float ob0 = f(b_other[0]), ob1 = f(b_other[1]), ob2 = f(b_other[2]);
     const F4 eps = axis_detail::splat(f(params_.degenerate_sin_min * params_.degenerate_sin_min));
     const F4 one = axis_detail::splat(1.0f);
     const F4 zero = axis_detail::splat(0.0f);
 
-    // Sums: 0 cost, 1 cost_other, 2..5 half gradient, 6..15 J^T J upper triangle.
+    // Sums: 0 cost, 1 unused, 2..5 half gradient, 6..15 J^T J upper triangle.
     constexpr int kSums = 16;
     std::array<double, kSums> acc{};
     int64_t degenerate_total = 0;
+    // Two loops per block, as in pass_heading: the first computes the residual, weight and
+    // gradient terms of each vector into scratch, the second accumulates them. Same arithmetic and
+    // order as one fused loop (same bits), but each body is short enough for the out-of-order window
+    // to overlap iterations of the division's dependency chain.
+    F4 scratch[kBlock][7];  // per vector: g0..g3, N w, w, N^2 w
     for (int k0 = 0; k0 < kPadded; k0 += kBlock * kLanes) {
       std::array<F4, kSums> blk;
       for (auto& x : blk) x = zero;
       I4 degenerate_count = {0, 0, 0, 0};
       const int k_end = std::min(k0 + kBlock * kLanes, kPadded);
       for (int k = k0; k < k_end; k += kLanes) {
-        const auto load = [&](int c) { return axis_detail::load4(&columns_[c][k]); };
+        // Aligned: columns_ is 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
+        const auto load = [&](int c) { return axis_detail::load4_aligned(&columns_[c][k]); };
         // Row by row (few live values): u = M b and v = R b one component at a time, dotted at
         // once with a and the flexion tangents; w = M^T a and z = R^T a accumulated over rows.
         F4 num, dn_a1, dn_a2, s, ds_a1, ds_a2, w0, w1, w2, z0, z1, z2;
@@ -826,9 +827,21 @@ class JointAxisEstimator {
         const F4 g1 = dn_a2 + coupling * ds_a2;
         const F4 g2 = dn_b1 + coupling * ds_b1;
         const F4 g3 = dn_b2 + coupling * ds_b2;
-        const F4 wg0 = wgt * g0, wg1 = wgt * g1, wg2 = wgt * g2, wg3 = wgt * g3;
         degenerate_count -= degenerate;
-        blk[0] += nw * num;
+        F4* st = scratch[(k - k0) / kLanes];
+        st[0] = g0;
+        st[1] = g1;
+        st[2] = g2;
+        st[3] = g3;
+        st[4] = nw;
+        st[5] = wgt;
+        st[6] = nw * num;
+      }
+      for (int k = k0; k < k_end; k += kLanes) {
+        const F4* st = scratch[(k - k0) / kLanes];
+        const F4 g0 = st[0], g1 = st[1], g2 = st[2], g3 = st[3], nw = st[4], wgt = st[5];
+        const F4 wg0 = wgt * g0, wg1 = wgt * g1, wg2 = wgt * g2, wg3 = wgt * g3;
+        blk[0] += st[6];
         blk[2] += nw * g0;
         blk[3] += nw * g1;
         blk[4] += nw * g2;
@@ -843,18 +856,6 @@ class JointAxisEstimator {
         blk[13] += wg2 * g2;
         blk[14] += wg2 * g3;
         blk[15] += wg3 * g3;
-        if (other_too) {
-          const F4 ou0 = load(0) * ob0 + load(1) * ob1 + load(2) * ob2;
-          const F4 ou1 = load(3) * ob0 + load(4) * ob1 + load(5) * ob2;
-          const F4 ou2 = load(6) * ob0 + load(7) * ob1 + load(8) * ob2;
-          const F4 ov0 = load(9) * ob0 + load(10) * ob1 + load(11) * ob2;
-          const F4 ov1 = load(12) * ob0 + load(13) * ob1 + load(14) * ob2;
-          const F4 ov2 = load(15) * ob0 + load(16) * ob1 + load(17) * ob2;
-          const F4 onum = ou0 * oa0 + ou1 * oa1 + ou2 * oa2;
-          const F4 os = ov0 * oa0 + ov1 * oa1 + ov2 * oa2;
-          const F4 od2 = one - os * os;
-          blk[1] += onum * onum / (od2 < eps ? eps : od2);
-        }
       }
       for (int i = 0; i < kSums; ++i) {
         for (int l = 0; l < kLanes; ++l) acc[i] += static_cast<double>(blk[i][l]);
@@ -864,7 +865,6 @@ class JointAxisEstimator {
 
     axis_detail::PassSums out;
     out.cost = acc[0];
-    out.cost_other = other_too ? acc[1] : out.cost;
     out.degenerate = static_cast<int>(degenerate_total);
     for (int i = 0; i < 4; ++i) out.half_gradient[i] = acc[2 + i];
     int idx = 6;
@@ -1002,7 +1002,6 @@ class JointAxisEstimator {
     }
     axis_detail::PassSums out;
     out.cost = acc[0];
-    out.cost_other = out.cost;
     out.degenerate = static_cast<int>(degenerate_total);
     for (int i = 0; i < 5; ++i) out.half_gradient[i] = acc[1 + i];
     int idx = 6;
@@ -1019,7 +1018,7 @@ class JointAxisEstimator {
   axis_detail::PassSums any_pass(const Vec3& a, const Tangent& ta, const Vec3& b, const Tangent& tb,
                                  const Eigen::Vector2d& heading) const {
     if (estimating_heading()) return pass_heading(a, ta, b, tb, heading);
-    return pass(a, ta, b, tb, false, a, b);
+    return pass(a, ta, b, tb);
   }
 
   // e^2 of one stored sample at (a, b, delta), from the same float values the pass reads.
