@@ -58,40 +58,19 @@ const char* heading_name(HeadingOption m) {
   return "?";
 }
 
-// TrackerParams::heading (an enum with imu_6d, mag_9d, automatic) is set when the tracker has it;
-// until then the option is validated and reported but has no effect.
-template <class P>
-concept HasHeadingParam = requires(P& p) {
-  p.heading = decltype(p.heading)::imu_6d;
-  p.heading = decltype(p.heading)::mag_9d;
-  p.heading = decltype(p.heading)::automatic;
-};
-template <class P>
-void set_heading(P& params, HeadingOption option) {
-  if constexpr (HasHeadingParam<P>) {
-    using Mode = decltype(params.heading);
-    params.heading = option == HeadingOption::six_d   ? Mode::imu_6d
-                     : option == HeadingOption::nine_d ? Mode::mag_9d
-                                                       : Mode::automatic;
-  } else {
-    (void)params;
-    (void)option;
-  }
+void set_heading(elbowcal::TrackerParams& params, HeadingOption option) {
+  using Mode = elbowcal::HeadingMode;
+  params.heading = option == HeadingOption::six_d   ? Mode::imu_6d
+                   : option == HeadingOption::nine_d ? Mode::mag_9d
+                                                     : Mode::automatic;
 }
-constexpr bool kHeadingParamWired = HasHeadingParam<elbowcal::TrackerParams>;
 
-/// The option name of the mode in `params`, or "" when the tracker has no heading mode.
-template <class P>
-const char* heading_param_name(const P& params) {
-  if constexpr (HasHeadingParam<P>) {
-    using Mode = decltype(params.heading);
-    if (params.heading == Mode::imu_6d) return "6d";
-    if (params.heading == Mode::mag_9d) return "9d";
-    return "auto";
-  } else {
-    (void)params;
-    return "";
-  }
+/// The option name of the mode in `params`.
+const char* heading_param_name(const elbowcal::TrackerParams& params) {
+  using Mode = elbowcal::HeadingMode;
+  if (params.heading == Mode::imu_6d) return "6d";
+  if (params.heading == Mode::mag_9d) return "9d";
+  return "auto";
 }
 
 struct Options {
@@ -185,8 +164,6 @@ std::FILE* create_new(const std::string& path, std::string& error) {
   }
   return f;
 }
-
-constexpr bool kTrackerOutputsHeading = true;  // heading_offset_deg / heading_rating (issue 6)
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -319,7 +296,7 @@ class Replay {
   std::FILE* out_file_ = nullptr;
   std::FILE* summary_file_ = nullptr;
   HeadingOption heading_ = HeadingOption::six_d;  ///< the --heading option, if given
-  std::string heading_label_;                      ///< mode in effect ("" = the tracker has none)
+  std::string heading_label_;                      ///< mode in effect (6d, 9d or auto)
   double sample_rate_hz_ = kDefaultSampleRate_hz;
   std::size_t rate_differences_ = 0;
   TrackerOutput last_out_;
@@ -562,13 +539,7 @@ void Replay::print_summary() const {
   if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
   line(skipped);
   std::string heading = "  heading:          ";
-  if (!kHeadingParamWired) {
-    heading += opt_.heading_given ? heading_label_ + " (accepted; this tracker has no heading mode yet)"
-                                  : std::string("(this tracker has no heading mode yet)");
-  } else {
-    heading += heading_label_ + (opt_.heading_given ? "" : " (tracker default)");
-  }
-  if (!kTrackerOutputsHeading) heading += "; no heading offset output yet";
+  heading += heading_label_ + (opt_.heading_given ? "" : " (tracker default)");
   line(heading);
   if (s.heading_source_switches || s.constraint_heading_ticks) {
     line("  heading source:   " + std::to_string(s.constraint_heading_ticks) + " ticks from the constraint, " +
@@ -691,10 +662,8 @@ std::string Replay::summary_json() const {
   j.text += reader_->skipped_rows() ? std::to_string(reader_->first_skipped_line()) : "null";
   j.integer("tracker_skipped_samples", s.skipped_samples);
   j.key("heading");
-  j.text += heading_label_.empty() ? std::string("null") : "\"" + heading_label_ + "\"";
+  j.text += "\"" + heading_label_ + "\"";
   j.string("heading_source", opt_.heading_given ? "option" : "tracker_default");
-  j.boolean("heading_mode_wired", kHeadingParamWired);
-  j.boolean("heading_offset_output", kTrackerOutputsHeading);
   j.integer("heading_source_switches", s.heading_source_switches);
   j.integer("constraint_heading_ticks", s.constraint_heading_ticks);
   j.string("side", opt_.side == ArmSide::left ? "left" : "right");
