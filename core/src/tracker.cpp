@@ -63,6 +63,15 @@ double heading_between(const Quat& q_9d, const Quat& q_6d) {
   return 2.0 * portable_atan2(d.z(), d.w());
 }
 
+// The geodesic midpoint of two unit quaternions: their normalised sum (sign-matched), exact, no trig.
+Quat midpoint(const Quat& from, const Quat& to) {
+  const double sign = from.dot(to) < 0.0 ? -1.0 : 1.0;
+  const Quat sum(sign * from.w() + to.w(), sign * from.x() + to.x(), sign * from.y() + to.y(),
+                 sign * from.z() + to.z());
+  const double n = sum.norm();
+  return n > 1e-9 ? Quat(sum.coeffs() / n) : to;
+}
+
 // q with its earth frame turned by delta about the vertical: Rz(delta) R.
 Quat turned_about_vertical(const Quat& q, double delta_rad) {
   double sin_half = 0.0, cos_half = 1.0;
@@ -217,6 +226,16 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   const Quat q_upper = filter_upper_.orientation();
   const Quat q_fore = filter_fore_.orientation();
   const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();  // delta = 0
+  // The orientations that belong with this tick's gyro samples: each filter applies its sample as
+  // the constant rate of the step from the previous orientation to this one, so the sample's instant
+  // is the step's midpoint. Pairing it with the step's end put the relative orientation half a
+  // sample (|w| dt / 2, ~1 deg at the forearm's peak rate) ahead of the rates: a residual that the
+  // heading offset and the flexion axis absorbed together (docs/axis-estimator.md).
+  const Quat q_upper_window = state_.have_previous_orientation ? midpoint(state_.previous_upper, q_upper) : q_upper;
+  const Quat q_fore_window = state_.have_previous_orientation ? midpoint(state_.previous_fore, q_fore) : q_fore;
+  state_.previous_upper = q_upper;
+  state_.previous_fore = q_fore;
+  state_.have_previous_orientation = true;
 
   // Zero pose.
   const ZeroPoseStatus zero_status =
@@ -258,7 +277,8 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   if (axes_held_) {
     out.hold = HoldReason::field_disturbed;
   } else {
-    estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore_applied);
+    // (constraint_heading is false here: q_fore_applied is q_fore.)
+    estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper_window, q_fore_window);
     const AxisStepReport step = estimator().step();
     out.hold = step.updated ? HoldReason::none : step.hold;
   }

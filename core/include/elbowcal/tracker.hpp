@@ -60,6 +60,9 @@ struct TrackerInternalState {
   double smoothing_weight = 0.0;  ///< 1 - (1 - alpha)^k after k smoothing steps (bias correction)
   Vec3 flexion_smoothed = Vec3::UnitX();    ///< continuity-signed, low-passed estimator axis (IMU1)
   Vec3 pronation_smoothed = Vec3::UnitX();  ///< continuity-signed, low-passed estimator axis (IMU2)
+  bool have_previous_orientation = false;  ///< the filters' orientations of the last valid tick exist
+  Quat previous_upper = Quat::Identity();  ///< filter orientations of the last valid tick
+  Quat previous_fore = Quat::Identity();
 };
 
 /// The tracker for an axis window of kWindow samples. Instantiated (core/src/tracker.cpp) for
