@@ -277,8 +277,12 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   if (axes_held_) {
     out.hold = HoldReason::field_disturbed;
   } else {
+    // The rates the filters integrated: the gyro less each filter's bias estimate, so that the
+    // window's rates and orientations agree. A raw bias of 0.5 deg/s per axis (0.015 rad/s) is as
+    // large a residual as a degree of axis error causes at half speed (~1 rad/s).
     // (constraint_heading is false here: q_fore_applied is q_fore.)
-    estimator().push(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper_window, q_fore_window);
+    estimator().push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
+                     sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_window, q_fore_window);
     const AxisStepReport step = estimator().step();
     out.hold = step.updated ? HoldReason::none : step.hold;
   }
