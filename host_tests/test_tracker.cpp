@@ -185,6 +185,41 @@ TEST(Tracker, SixDimensionalHeadingFromTheConstraint) {
   }
 }
 
+TEST(Tracker, SixDimensionalAxesWithinTwoDegreesByFiveSecondsAndNeverConfidentlyWrong) {
+  // Issue 6: the output axes stay within 2 deg of the truth from 5 s after motion onset, and no
+  // tracking row shows an axis more than 2.5 deg off. Seeds 12 and 18 at speed 1 fitted the flexion
+  // axis 3-5 deg off for seconds when the window paired each gyro sample with the end of its
+  // filter step; seeds 1 and 5 at half speed converged 7 deg off with the raw (biased) gyro rates.
+  struct Case {
+    uint64_t seed;
+    double speed;
+  };
+  for (const Case c : {Case{12, 1.0}, Case{18, 1.0}, Case{1, 0.5}, Case{5, 0.5}}) {
+    SCOPED_TRACE(::testing::Message() << "seed " << c.seed << " speed " << c.speed);
+    sim::SimParams p;
+    p.seed = c.seed;
+    p.duration_s = 25.0;
+    p.mag_enabled = false;
+    p.motion.speed = c.speed;
+    TrackerParams t;
+    t.heading = HeadingMode::imu_6d;
+    const RunResult r = run(p, t);
+    ASSERT_TRUE(r.summary.converged);
+    const double settle_s = c.speed < 1.0 ? 10.0 : 5.0;  // half speed: half the excitation per second
+    for (const auto& o : r.outputs) {
+      const double ef = axis_error_deg(o.flexion_axis_upper, r.true_flexion_axis);
+      const double ep = axis_error_deg(o.pronation_axis_fore, r.true_pronation_axis);
+      if (o.state == TrackerState::tracking) {
+        ASSERT_LT(std::max(ef, ep), 2.5) << "tracking with a wrong axis at t = " << o.t_s;
+      }
+      if (o.t_s >= r.summary.motion_onset_t_s + settle_s) {
+        ASSERT_TRUE(o.axes_valid);
+        ASSERT_LT(std::max(ef, ep), 2.0) << "axes not within 2 deg at t = " << o.t_s;
+      }
+    }
+  }
+}
+
 TEST(Tracker, NaNSamplesAreSkippedAndCounted) {
   sim::SimParams p;
   p.seed = 31;
