@@ -123,8 +123,9 @@ struct JointAxisEstimatorParams {
   /// converged(): the three conditions above held for this many consecutive steps [steps]; 50.
   int converged_hold_steps = 50;
   /// Heading estimated: moving samples the window must hold before convergence [samples], default
-  /// 400 (4 s of the 5 s window at 100 Hz). With delta free, a window of 2-3 s of motion can fit a flexion axis
-  /// 3-4 deg off with a formal std-dev of 0.1 deg; the converged axes' prior would then keep it.
+  /// 400 (4 s of the 5 s window at 100 Hz). With delta free, a window of 3 s of motion can fit a flexion axis
+  /// 2.5 deg off with a formal std-dev below 0.1 deg (docs/accuracy.md); the converged axes' prior
+  /// would then keep it.
   int heading_converge_min_moving_samples = 400;
 };
 
