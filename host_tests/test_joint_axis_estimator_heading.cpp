@@ -31,7 +31,8 @@ double angle_diff_deg(double a_rad, double b_rad) {
   return std::abs(std::remainder(a_rad - b_rad, 2.0 * kPi)) * kDegPerRad;
 }
 
-void feed(Estimator& est, axis_synth::Arm& arm, double seconds, bool& any_nan) {
+template <class Est>
+void feed(Est& est, axis_synth::Arm& arm, double seconds, bool& any_nan) {
   const long n = std::lround(seconds * arm.config().rate_hz);
   for (long k = 0; k < n; ++k) {
     const auto s = arm.next();
@@ -142,6 +143,24 @@ TEST(JointAxisEstimatorHeading, RecoversLargeOffsetAtStartUpAndAfterAStep) {
                 -arm.heading_error_rad(t2) * kDegPerRad, axis_error_deg(est->flexion_axis(), arm.flexion_axis()),
                 axis_error_deg(est->pronation_axis(), arm.pronation_axis()), est->heading_rating(),
                 est->heading_std_deg());
+  }
+}
+
+TEST(JointAxisEstimatorHeading, ShortWindowsConvergeToo) {
+  // The convergence gate asks for 400 moving samples (4 s at 100 Hz); a window that holds fewer
+  // must still be able to converge (the gate is capped at 4/5 of the capacity), and on the right axes.
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_offset_rad = 30.0 * kRadPerDeg;
+    axis_synth::Arm arm(cfg);
+    auto est = std::make_unique<JointAxisEstimator<250>>(heading_params());
+    bool any_nan = false;
+    feed(*est, arm, cfg.rest_s + 20.0, any_nan);
+    EXPECT_TRUE(est->converged()) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(est->flexion_axis(), arm.flexion_axis()), 3.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(est->pronation_axis(), arm.pronation_axis()), 3.0) << "seed " << seed;
+    EXPECT_FALSE(any_nan);
   }
 }
 

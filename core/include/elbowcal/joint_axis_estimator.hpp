@@ -125,7 +125,8 @@ struct JointAxisEstimatorParams {
   /// Heading estimated: moving samples the window must hold before convergence [samples], default
   /// 400 (4 s of the 5 s window at 100 Hz). With delta free, a window of 3 s of motion can fit a flexion axis
   /// 2.5 deg off with a formal std-dev below 0.1 deg (docs/accuracy.md); the converged axes' prior
-  /// would then keep it.
+  /// would then keep it. Capped at 4/5 of the window's capacity (a window shorter than 500 samples
+  /// could otherwise never converge in 6D).
   int heading_converge_min_moving_samples = 400;
 };
 
@@ -601,6 +602,12 @@ class JointAxisEstimator {
       state_.heading_rating = 0.0;
     }
     return r;
+  }
+
+  // The moving samples a heading window needs before convergence: the parameter, capped at 4/5 of
+  // the capacity so that every window size can converge.
+  int heading_converge_moving_samples() const {
+    return std::min(params_.heading_converge_min_moving_samples, kWindow * 4 / 5);
   }
 
   bool estimating_heading() const { return params_.heading_mode == AxisHeadingMode::estimated; }
@@ -1323,7 +1330,7 @@ class JointAxisEstimator {
                       state_.pronation_std_deg < params_.converged_std_deg &&
                       state_.residual_ratio < params_.converged_residual_ratio_max &&
                       (!updated || moved_rad * kDegPerRad < params_.converged_step_deg) &&
-                      (!estimating_heading() || state_.moving_count >= params_.heading_converge_min_moving_samples);
+                      (!estimating_heading() || state_.moving_count >= heading_converge_moving_samples());
     state_.converged_run = good ? state_.converged_run + 1 : 0;
     const bool was_converged = state_.converged;
     if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
