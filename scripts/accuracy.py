@@ -25,6 +25,12 @@ SCENARIOS = {
     "6d-180s": ("6D (no magnetometer), 180 s", ["--duration", "180", "--no-mag"], ["--heading", "6d"]),
     "9d-disturbed": ("9D, 40 s, 40 deg field disturbance of 8 s at the forearm from 15 s",
                      ["--duration", "40", "--mag-disturbance", "fore:15:8:40"], []),
+    "9d-startup-disturbed": ("9D, 40 s, 40 deg field disturbance of 10 s at the forearm from 0 s (during the zero pose)",
+                             ["--duration", "40", "--mag-disturbance", "fore:0:10:40"], []),
+    "9d-startup-disturbed-magonly": ("the same, replayed with --heading 9d",
+                                     ["--duration", "40", "--mag-disturbance", "fore:0:10:40"], ["--heading", "9d"]),
+    "9d-startup-disturbed-6d": ("the same, replayed with --heading 6d (magnetometers ignored)",
+                                ["--duration", "40", "--mag-disturbance", "fore:0:10:40"], ["--heading", "6d"]),
     "9d-disturbed-magonly": ("the same, replayed with --heading 9d (magnetometers always trusted)",
                              ["--duration", "40", "--mag-disturbance", "fore:15:8:40"], ["--heading", "9d"]),
 }
