@@ -195,6 +195,23 @@ TEST(OrientationFilter, RestDetectionAndRestBias) {
   }
 }
 
+// A 3 s still start with a biased gyro (the zero pose): until the first rest is declared (rest_min_s)
+// the bias is unknown and the frame I drifts with it; the start-up mean of the accelerometer in I
+// must not keep that drift as a tilt error when the motion starts.
+TEST(OrientationFilter, StillStartWithBiasLeavesNoTilt) {
+  double worst = 0.0;
+  for (unsigned seed = 31; seed <= 35; ++seed) {
+    Synthetic sim = moving_sim(seed);
+    sim.rate_rad_s = Vec3::Zero();
+    sim.bias_rad_s = sim.bias_rad_s.normalized() * (0.8 * kRadPerDeg);
+    FilterRun<double> run(sim);
+    run.steps(300, false);  // 3 s still
+    ASSERT_TRUE(run.filter.is_resting());
+    worst = std::max(worst, inclination_deg(run.filter.orientation(), run.sim.q_true));
+  }
+  EXPECT_LT(worst, 0.06) << "worst tilt " << worst << " deg";  // 0.28 deg before
+}
+
 TEST(OrientationFilter, ToleratesLinearAccelerationBursts) {
   // 16 g taps every second while rotating: +16 g then -16 g (10 ms each, a random earth-frame
   // direction), i.e. a velocity change and its reversal. The inclination must stay accurate.

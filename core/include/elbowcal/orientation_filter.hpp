@@ -172,6 +172,7 @@ struct OrientationFilterCoefficients {
   T rest_gyr_th2{};               ///< squared gyro threshold [(rad/s)^2]
   T rest_acc_th2{};               ///< squared accelerometer threshold [g^2]
   uint32_t rest_min_samples = 0;  ///< [samples]
+  uint32_t rest_lp_samples = 0;   ///< rest_filter_tau_s [samples]: the weight of the rest low-passes
   // The bias Kalman filter works in scaled units: bias * kBiasScale [rad/s], variances * kBiasScale^2.
   T bias_p_init{};                ///< initial and maximum variance, scaled [(rad/s)^2]
   T bias_p_growth{};              ///< variance added per sample, scaled [(rad/s)^2]
@@ -211,6 +212,7 @@ struct OrientationFilterState {
   filter_detail::V3<T> acc_lp1, acc_lp2;  ///< accelerometer in I, low-pass stages 1 and 2 [g]
   filter_detail::V3<T> rot_lp1[2], rot_lp2[2];  ///< rows 0, 1 of R(sensor -> E'), low-passed
   uint32_t acc_samples = 0;      ///< accelerometer samples since reset (saturating)
+  uint32_t acc_mean_samples = 0; ///< samples (weight) in the start-up running mean of acc_lp1 (saturating)
   filter_detail::V3<T> bias_scaled;  ///< gyro bias times kBiasScale [rad/s]
   /// Bias covariance, scaled by kBiasScale^2, upper triangle: xx, xy, xz, yy, yz, zz [(rad/s)^2].
   T bias_p[6]{};
@@ -264,6 +266,7 @@ class OrientationFilter {
     const double acc_th_g = params.rest_acc_th_m_s2 / kGravity_m_s2;
     k.rest_acc_th2 = c(acc_th_g * acc_th_g);
     k.rest_min_samples = samples(params.rest_min_s);
+    k.rest_lp_samples = samples(params.rest_filter_tau_s);
     const double s2 = kBiasScale * kBiasScale;
     const double sigma_init = params.bias_sigma_init_rad_s;
     k.bias_p_init = c(sigma_init * sigma_init * s2);
@@ -422,6 +425,7 @@ class OrientationFilter {
     } else {
       s.rest_samples = 0;
     }
+    const bool was_resting = s.resting;
     s.resting = s.rest_samples >= k.rest_min_samples && k.rest_min_samples > 0;
 
     // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
@@ -438,8 +442,17 @@ class OrientationFilter {
     const V acc_i = rotate(s.q_gyr, acc);
     T k_acc = k.k_acc_stage;
     const bool acc_startup = s.acc_samples < k.acc_init_samples;
-    if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_samples + 1));
+    if (acc_startup && s.resting && !was_resting) {
+      // A rest declared during start-up: the mean so far was taken in a frame I that drifted with the gyro
+      // bias, which no rest had estimated yet (0.5 deg/s for 1.5 s put 0.1-0.2 deg of tilt into the
+      // mean at the end of a 3 s still pose, decaying only with the mean). Restart it from the rest
+      // detector's accelerometer low-pass, in which the sensor was still, at that low-pass's weight.
+      s.acc_lp1 = rotate(s.q_gyr, s.rest_acc_lp);
+      s.acc_mean_samples = k.rest_lp_samples;
+    }
+    if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_mean_samples + 1));
     s.acc_samples = inc(s.acc_samples);
+    s.acc_mean_samples = inc(s.acc_mean_samples);
     lowpass(s.acc_lp1, acc_i, k_acc);
     if (acc_startup) {
       s.acc_lp2 = s.acc_lp1;  // start-up: the plain running mean (each sample weighs 1/n)
