@@ -212,6 +212,35 @@ TEST(OrientationFilter, StillStartWithBiasLeavesNoTilt) {
   EXPECT_LT(worst, 0.06) << "worst tilt " << worst << " deg";  // 0.28 deg before
 }
 
+// The end of a rest: the rest detector and the rest measurement share the low-passed gyro, which
+// lags a smooth start of motion; the bias must leave the rest no worse than it was before the onset.
+TEST(OrientationFilter, SmoothMotionOnsetDoesNotLeakIntoRestBias) {
+  double worst_leak = 0.0;
+  for (unsigned seed = 31; seed <= 35; ++seed) {
+    Synthetic sim = moving_sim(seed);
+    const Vec3 axis = sim.rate_rad_s.normalized();
+    sim.rate_rad_s = Vec3::Zero();
+    FilterRun<double> run(sim);
+    run.steps(400, false);  // 5 s still; the bias error's worst over the last second of it
+    double before = 0.0;
+    for (int i = 0; i < 100; ++i) {
+      run.steps(1, false);
+      before = std::max(before, (run.filter.gyro_bias_rad_s() - run.sim.bias_rad_s).norm() * kDegPerRad);
+    }
+    ASSERT_TRUE(run.filter.is_resting());
+    // Rate ramps up as the simulator's start of motion (smoothstep to 60 deg/s over 1.5 s).
+    for (int i = 1; i <= 150 && run.filter.is_resting(); ++i) {
+      const double x = i / 150.0;
+      run.sim.rate_rad_s = axis * (60.0 * kRadPerDeg * x * x * (3.0 - 2.0 * x));
+      run.steps(1, false);
+    }
+    ASSERT_FALSE(run.filter.is_resting());
+    const double after = (run.filter.gyro_bias_rad_s() - run.sim.bias_rad_s).norm() * kDegPerRad;
+    worst_leak = std::max(worst_leak, after - before);
+  }
+  EXPECT_LT(worst_leak, 0.002) << "bias error grew by " << worst_leak << " deg/s at the end of the rest";
+}
+
 TEST(OrientationFilter, ToleratesLinearAccelerationBursts) {
   // 16 g taps every second while rotating: +16 g then -16 g (10 ms each, a random earth-frame
   // direction), i.e. a velocity change and its reversal. The inclination must stay accurate.

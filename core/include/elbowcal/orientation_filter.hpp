@@ -221,6 +221,11 @@ struct OrientationFilterState {
   filter_detail::V3<T> rest_acc_lp;  ///< low-passed accelerometer for rest detection [g]
   uint32_t rest_samples = 0;     ///< consecutive samples meeting the rest condition
   bool resting = false;
+  /// Bias estimate and covariance checkpointed every rest_filter_tau_s while resting, [0] the older
+  /// and [1] the newer; a rest's end rolls the bias back to [0] (update_inertial).
+  filter_detail::V3<T> rest_snap_bias[2];
+  T rest_snap_p[2][6]{};
+  uint32_t rest_snap_age = 0;    ///< samples since checkpoint [1]
   // Magnetometer.
   double mag_scale = 0.0;        ///< power of two bringing the first field's norm into [0.5, 1)
   bool mag_seen = false;
@@ -427,6 +432,26 @@ class OrientationFilter {
     }
     const bool was_resting = s.resting;
     s.resting = s.rest_samples >= k.rest_min_samples && k.rest_min_samples > 0;
+    // The rest measurement is the low-passed gyro, which the detector also tests: by the sample at which
+    // it sees the motion (0.19 s after a smooth onset on 6D seed 46), the measurement has carried the
+    // onset into the bias for several samples (0.054 deg/s there). Checkpoint the bias, before this
+    // sample's update, every rest_filter_tau_s while resting; when the rest ends, go back to the older
+    // checkpoint (taken 1-2 rest_filter_tau_s ago, before the low-pass could see the new motion).
+    if (s.resting) {
+      if (!was_resting || ++s.rest_snap_age >= k.rest_lp_samples) {
+        s.rest_snap_bias[0] = was_resting ? s.rest_snap_bias[1] : s.bias_scaled;
+        s.rest_snap_bias[1] = s.bias_scaled;
+        for (int i = 0; i < 6; ++i) {
+          s.rest_snap_p[0][i] = was_resting ? s.rest_snap_p[1][i] : s.bias_p[i];
+          s.rest_snap_p[1][i] = s.bias_p[i];
+        }
+        s.rest_snap_age = 0;
+      }
+    } else if (was_resting) {
+      s.bias_scaled = s.rest_snap_bias[0];
+      for (int i = 0; i < 6; ++i) s.bias_p[i] = s.rest_snap_p[0][i];
+      bias = {s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+    }
 
     // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
     const V v{(gyr.x - bias.x) * k.half_period_s, (gyr.y - bias.y) * k.half_period_s,
