@@ -172,6 +172,7 @@ struct OrientationFilterCoefficients {
   T rest_gyr_th2{};               ///< squared gyro threshold [(rad/s)^2]
   T rest_acc_th2{};               ///< squared accelerometer threshold [g^2]
   uint32_t rest_min_samples = 0;  ///< [samples]
+  uint32_t rest_lp_samples = 0;   ///< rest_filter_tau_s [samples]: the weight of the rest low-passes
   // The bias Kalman filter works in scaled units: bias * kBiasScale [rad/s], variances * kBiasScale^2.
   T bias_p_init{};                ///< initial and maximum variance, scaled [(rad/s)^2]
   T bias_p_growth{};              ///< variance added per sample, scaled [(rad/s)^2]
@@ -211,6 +212,7 @@ struct OrientationFilterState {
   filter_detail::V3<T> acc_lp1, acc_lp2;  ///< accelerometer in I, low-pass stages 1 and 2 [g]
   filter_detail::V3<T> rot_lp1[2], rot_lp2[2];  ///< rows 0, 1 of R(sensor -> E'), low-passed
   uint32_t acc_samples = 0;      ///< accelerometer samples since reset (saturating)
+  uint32_t acc_mean_samples = 0; ///< samples (weight) in the start-up running mean of acc_lp1 (saturating)
   filter_detail::V3<T> bias_scaled;  ///< gyro bias times kBiasScale [rad/s]
   /// Bias covariance, scaled by kBiasScale^2, upper triangle: xx, xy, xz, yy, yz, zz [(rad/s)^2].
   T bias_p[6]{};
@@ -219,6 +221,11 @@ struct OrientationFilterState {
   filter_detail::V3<T> rest_acc_lp;  ///< low-passed accelerometer for rest detection [g]
   uint32_t rest_samples = 0;     ///< consecutive samples meeting the rest condition
   bool resting = false;
+  /// Bias estimate and covariance checkpointed every rest_filter_tau_s while resting, [0] the older
+  /// and [1] the newer; a rest's end rolls the bias back to [0] (update_inertial).
+  filter_detail::V3<T> rest_snap_bias[2];
+  T rest_snap_p[2][6]{};
+  uint32_t rest_snap_age = 0;    ///< samples since checkpoint [1]
   // Magnetometer.
   double mag_scale = 0.0;        ///< power of two bringing the first field's norm into [0.5, 1)
   bool mag_seen = false;
@@ -264,6 +271,7 @@ class OrientationFilter {
     const double acc_th_g = params.rest_acc_th_m_s2 / kGravity_m_s2;
     k.rest_acc_th2 = c(acc_th_g * acc_th_g);
     k.rest_min_samples = samples(params.rest_min_s);
+    k.rest_lp_samples = samples(params.rest_filter_tau_s);
     const double s2 = kBiasScale * kBiasScale;
     const double sigma_init = params.bias_sigma_init_rad_s;
     k.bias_p_init = c(sigma_init * sigma_init * s2);
@@ -422,7 +430,28 @@ class OrientationFilter {
     } else {
       s.rest_samples = 0;
     }
+    const bool was_resting = s.resting;
     s.resting = s.rest_samples >= k.rest_min_samples && k.rest_min_samples > 0;
+    // The rest measurement is the low-passed gyro, which the detector also tests: by the sample at which
+    // it sees the motion (0.19 s after a smooth onset on 6D seed 46), the measurement has carried the
+    // onset into the bias for several samples (0.054 deg/s there). Checkpoint the bias, before this
+    // sample's update, every rest_filter_tau_s while resting; when the rest ends, go back to the older
+    // checkpoint (taken 1-2 rest_filter_tau_s ago, before the low-pass could see the new motion).
+    if (s.resting) {
+      if (!was_resting || ++s.rest_snap_age >= k.rest_lp_samples) {
+        s.rest_snap_bias[0] = was_resting ? s.rest_snap_bias[1] : s.bias_scaled;
+        s.rest_snap_bias[1] = s.bias_scaled;
+        for (int i = 0; i < 6; ++i) {
+          s.rest_snap_p[0][i] = was_resting ? s.rest_snap_p[1][i] : s.bias_p[i];
+          s.rest_snap_p[1][i] = s.bias_p[i];
+        }
+        s.rest_snap_age = 0;
+      }
+    } else if (was_resting) {
+      s.bias_scaled = s.rest_snap_bias[0];
+      for (int i = 0; i < 6; ++i) s.bias_p[i] = s.rest_snap_p[0][i];
+      bias = {s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+    }
 
     // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
     const V v{(gyr.x - bias.x) * k.half_period_s, (gyr.y - bias.y) * k.half_period_s,
@@ -438,8 +467,17 @@ class OrientationFilter {
     const V acc_i = rotate(s.q_gyr, acc);
     T k_acc = k.k_acc_stage;
     const bool acc_startup = s.acc_samples < k.acc_init_samples;
-    if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_samples + 1));
+    if (acc_startup && s.resting && !was_resting) {
+      // A rest declared during start-up: the mean so far was taken in a frame I that drifted with the gyro
+      // bias, which no rest had estimated yet (0.5 deg/s for 1.5 s put 0.1-0.2 deg of tilt into the
+      // mean at the end of a 3 s still pose, decaying only with the mean). Restart it from the rest
+      // detector's accelerometer low-pass, in which the sensor was still, at that low-pass's weight.
+      s.acc_lp1 = rotate(s.q_gyr, s.rest_acc_lp);
+      s.acc_mean_samples = k.rest_lp_samples;
+    }
+    if (acc_startup) k_acc = tmax(k_acc, ScalarTraits<T>::reciprocal(s.acc_mean_samples + 1));
     s.acc_samples = inc(s.acc_samples);
+    s.acc_mean_samples = inc(s.acc_mean_samples);
     lowpass(s.acc_lp1, acc_i, k_acc);
     if (acc_startup) {
       s.acc_lp2 = s.acc_lp1;  // start-up: the plain running mean (each sample weighs 1/n)
