@@ -53,6 +53,7 @@ TEST(FirmwareConfig, ShippedDefaultIsValidAndMatchesBuiltInDefaults) {
   EXPECT_EQ(c.raw_log_dir, d.raw_log_dir);
   EXPECT_EQ(c.raw_log_flush_ms, d.raw_log_flush_ms);
   EXPECT_EQ(c.side, d.side);
+  EXPECT_EQ(c.heading, d.heading);
   EXPECT_EQ(c.pairing_delay_ms, d.pairing_delay_ms);
   EXPECT_EQ(c.realtime_priority, d.realtime_priority);
 }
@@ -82,6 +83,7 @@ udp_address = "192.168.1.20"
 udp_port = 5000
 [tracker]
 side = "left"
+heading = "6d"
 )",
                                       "x.toml");
   ASSERT_TRUE(r.ok()) << all_errors(r);
@@ -94,6 +96,16 @@ side = "left"
   EXPECT_EQ(r.config.udp_address, "192.168.1.20");
   EXPECT_EQ(r.config.udp_port, 5000);
   EXPECT_EQ(r.config.side, elbowcal::ArmSide::left);
+  EXPECT_EQ(r.config.heading, elbowcal::HeadingMode::imu_6d);
+}
+
+TEST(FirmwareConfig, NineDimensionalHeadingWithBothMagnetometersIsAccepted) {
+  const ConfigResult r = parse_config(
+      "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"
+      "[tracker]\nheading = \"9d\"\n",
+      "x.toml");
+  ASSERT_TRUE(r.ok()) << all_errors(r);
+  EXPECT_EQ(r.config.heading, elbowcal::HeadingMode::mag_9d);
 }
 
 struct BadCase {
@@ -119,6 +131,8 @@ TEST(FirmwareConfig, EveryBadKeyNamesItsLine) {
       {"[output]\nstdout = \"xml\"\n", 2, "must be one of"},
       {"[output]\nraw_log_dir = \"logs\"\n", 2, "absolute"},
       {"[tracker]\nside = \"middle\"\n", 2, "\"right\", \"left\""},
+      {"[tracker]\nheading = \"7d\"\n", 2, "\"auto\", \"6d\", \"9d\""},
+      {"[imu.upper]\nmag_enabled = true\n[tracker]\n\nheading = \"9d\"\n", 5, "needs mag_enabled = true on imu.upper and imu.fore"},
       {"[realtime]\npriority = 99\n", 2, "out of range"},
       {"[pairing]\ndelay_ms = 5\n", 2, "out of range"},
       {"bus = 3\n", 1, "must be a table"},

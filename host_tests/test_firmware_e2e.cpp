@@ -6,6 +6,8 @@
 //  - SIGUSR1 re-zeroes; the raw log never overwrites a file; --check-config exit codes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -220,6 +222,35 @@ TEST(FirmwareE2E, SimulateThenReplayIsBitIdentical) {
         ASSERT_EQ(b[c], expect) << "seed " << seed << " row " << i << " column " << columns[c];
       }
     }
+  }
+}
+
+TEST(FirmwareE2E, ConfiguredHeadingModeReachesTheTracker) {
+  // tracker.heading in the config decides where R's heading comes from: with magnetometers on both
+  // simulated IMUs, "6d" takes it from the constraint on every row, "9d" from the magnetometers, and
+  // the raw log names the mode (a replay needs the same --heading).
+  ASSERT_TRUE(exists(kElbowd)) << kElbowd;
+  for (const char* mode : {"6d", "9d"}) {
+    TempDir dir;
+    {
+      std::ofstream(dir / "c.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"
+                                    << "[tracker]\nheading = \"" << mode << "\"\n";
+    }
+    const std::string raw = dir / "raw.csv";
+    const std::string live = dir / "live.csv";
+    const int rc = run({kElbowd, "--config", dir / "c.toml", "--simulate", "--duration", "8", "--speed", "10",
+                        "--seed", "4", "--raw-log", raw, "--no-realtime"},
+                       live, dir / "elbowd.err");
+    ASSERT_EQ(rc, 0) << read_file(dir / "elbowd.err");
+    const std::vector<std::string> out = lines_of(read_file(live));
+    ASSERT_GT(out.size(), 100u);
+    const std::vector<std::string> columns = split(out[0]);
+    const auto it = std::find(columns.begin(), columns.end(), "heading_source");
+    ASSERT_NE(it, columns.end()) << out[0];
+    const std::size_t c = static_cast<std::size_t>(it - columns.begin());
+    const std::string expect = std::string(mode) == "6d" ? "constraint" : "magnetometer";
+    for (std::size_t i = 1; i < out.size(); ++i) ASSERT_EQ(split(out[i])[c], expect) << mode << " row " << i;
+    EXPECT_NE(read_file(raw).find(std::string("heading ") + mode), std::string::npos) << mode;
   }
 }
 

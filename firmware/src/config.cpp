@@ -279,6 +279,9 @@ ConfigResult parse_config(const std::string& text, const std::string& file) {
 
   const toml::table* tracker = val.table(doc, "tracker", "");
   val.get_enum<ArmSide>(tracker, "tracker", "side", {{"right", ArmSide::right}, {"left", ArmSide::left}}, c.side);
+  val.get_enum<HeadingMode>(tracker, "tracker", "heading",
+                            {{"auto", HeadingMode::automatic}, {"6d", HeadingMode::imu_6d}, {"9d", HeadingMode::mag_9d}},
+                            c.heading);
   val.finish_section(tracker, "tracker");
 
   const toml::table* pairing = val.table(doc, "pairing", "");
@@ -314,6 +317,11 @@ ConfigResult parse_config(const std::string& text, const std::string& file) {
   if (c.bus_type == BusType::i2c && c.upper.mag_enabled && c.fore.mag_enabled &&
       c.upper.mag_address == c.fore.mag_address) {
     val.error_at(where(imu), "imu.upper.mag_address and imu.fore.mag_address are the same");
+  }
+  if (c.heading == HeadingMode::mag_9d && !(c.upper.mag_enabled && c.fore.mag_enabled)) {
+    const toml::node* key = tracker ? tracker->get("heading") : nullptr;
+    val.error_at(key ? key->source() : where(tracker),
+                 "tracker.heading = \"9d\" needs mag_enabled = true on imu.upper and imu.fore");
   }
   if (c.bus_type == BusType::spi) {
     if (c.upper.spi_device == c.fore.spi_device)

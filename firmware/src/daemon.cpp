@@ -353,6 +353,7 @@ Daemon::Daemon(Board& board, const DaemonOptions& options)
   TrackerParams params;
   params.sample_rate_hz = kTickRate_hz;  // the exact rate the raw log's t steps imply (pairing.hpp)
   params.side = options_.config.side;
+  params.heading = options_.config.heading;
   tracker_ = std::make_unique<ElbowTracker>(params);
 }
 

@@ -220,8 +220,9 @@ int main(int argc, char** argv) {
     out.raw_log_comments.push_back(std::string("elbowd raw log, started ") + started +
                                    ": the paired, resampled samples the tracker consumed; replay with elbow-replay");
     char tick[160];
-    std::snprintf(tick, sizeof tick, "tick 100 Hz (t step %.17g s), pairing delay %lld ms, side %s", kTickStep_s,
-                  static_cast<long long>(config.pairing_delay_ms), config.side == elbowcal::ArmSide::left ? "left" : "right");
+    std::snprintf(tick, sizeof tick, "tick 100 Hz (t step %.17g s), pairing delay %lld ms, side %s, heading %s",
+                  kTickStep_s, static_cast<long long>(config.pairing_delay_ms),
+                  config.side == elbowcal::ArmSide::left ? "left" : "right", elbowcal::to_string(config.heading));
     out.raw_log_comments.emplace_back(tick);
     if (simulate) {
       char sim[128];

@@ -50,6 +50,10 @@ struct Config {
   int64_t raw_log_flush_ms = 500;    ///< flush (and fdatasync) at least this often [ms], 50..1000
   // [tracker]
   ArmSide side = ArmSide::right;     ///< "right" or "left": pronation sign
+  /// "auto" (default), "6d" or "9d": where R(1<-2)'s heading comes from (docs/heading.md). "6d"
+  /// ignores the magnetometers (use it where the field at the zero pose may be disturbed); "9d"
+  /// needs mag_enabled on both IMUs.
+  HeadingMode heading = HeadingMode::automatic;
   // [pairing]
   int64_t pairing_delay_ms = 15;     ///< resample this far behind the tick [ms], 10..100
   // [realtime]
