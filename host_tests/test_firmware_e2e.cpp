@@ -175,6 +175,30 @@ std::string replay_in_process(const std::string& raw_path, ArmSide side) {
   return text;
 }
 
+// elbow-replay's output (default precision) against elbowd's --full-precision live output: every
+// field equals elbowd's value written the way the replay writes it.
+void expect_replay_matches(const std::vector<std::string>& live_lines, const std::vector<std::string>& rep,
+                           const std::string& label) {
+  ASSERT_EQ(rep.size(), live_lines.size()) << label;
+  ASSERT_EQ(rep[0], live_lines[0]) << label;  // same header
+  const std::vector<std::string> columns = split(rep[0]);
+  for (std::size_t i = 1; i < rep.size(); ++i) {
+    const auto a = split(live_lines[i]);
+    const auto b = split(rep[i]);
+    ASSERT_EQ(a.size(), columns.size());
+    ASSERT_EQ(b.size(), columns.size());
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      const int d = default_decimals(columns[c]);
+      std::string expect = a[c];
+      if (d >= 0 && !a[c].empty()) {
+        expect.clear();
+        recording::append_fixed(expect, std::strtod(a[c].c_str(), nullptr), d);
+      }
+      ASSERT_EQ(b[c], expect) << label << " row " << i << " column " << columns[c];
+    }
+  }
+}
+
 TEST(FirmwareE2E, SimulateThenReplayIsBitIdentical) {
   ASSERT_TRUE(exists(kElbowd)) << kElbowd;
   for (uint64_t seed : {1u, 2u, 3u}) {
@@ -203,43 +227,25 @@ TEST(FirmwareE2E, SimulateThenReplayIsBitIdentical) {
     const std::string replayed = dir / "replayed.csv";
     ASSERT_EQ(run({kReplay, raw, "-o", replayed, "--quiet"}, dir / "replay.out", dir / "replay.err"), 0)
         << read_file(dir / "replay.err");
-    const std::vector<std::string> rep = lines_of(read_file(replayed));
-    ASSERT_EQ(rep.size(), live_lines.size());
-    ASSERT_EQ(rep[0], live_lines[0]);  // same header
-    const std::vector<std::string> columns = split(rep[0]);
-    for (std::size_t i = 1; i < rep.size(); ++i) {
-      const auto a = split(live_lines[i]);
-      const auto b = split(rep[i]);
-      ASSERT_EQ(a.size(), columns.size());
-      ASSERT_EQ(b.size(), columns.size());
-      for (std::size_t c = 0; c < columns.size(); ++c) {
-        const int d = default_decimals(columns[c]);
-        std::string expect = a[c];
-        if (d >= 0 && !a[c].empty()) {
-          expect.clear();
-          recording::append_fixed(expect, std::strtod(a[c].c_str(), nullptr), d);
-        }
-        ASSERT_EQ(b[c], expect) << "seed " << seed << " row " << i << " column " << columns[c];
-      }
-    }
+    expect_replay_matches(live_lines, lines_of(read_file(replayed)), "seed " + std::to_string(seed));
   }
 }
 
 TEST(FirmwareE2E, ConfiguredHeadingModeReachesTheTracker) {
-  // tracker.heading in the config decides where R's heading comes from: with magnetometers on both
-  // simulated IMUs, "6d" takes it from the constraint on every row, "9d" from the magnetometers, and
-  // the raw log names the mode (a replay needs the same --heading).
+  // tracker.heading (and side) in the config reach the tracker: with magnetometers on both simulated
+  // IMUs, "6d" takes the heading from the constraint on every row, "9d" from the magnetometers. The
+  // raw log names both, and elbow-replay adopts them: its output equals elbowd's without options.
   ASSERT_TRUE(exists(kElbowd)) << kElbowd;
   for (const char* mode : {"6d", "9d"}) {
     TempDir dir;
     {
       std::ofstream(dir / "c.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"
-                                    << "[tracker]\nheading = \"" << mode << "\"\n";
+                                    << "[tracker]\nside = \"left\"\nheading = \"" << mode << "\"\n";
     }
     const std::string raw = dir / "raw.csv";
     const std::string live = dir / "live.csv";
-    const int rc = run({kElbowd, "--config", dir / "c.toml", "--simulate", "--duration", "8", "--speed", "10",
-                        "--seed", "4", "--raw-log", raw, "--no-realtime"},
+    const int rc = run({kElbowd, "--config", dir / "c.toml", "--simulate", "--duration", "12", "--speed", "10",
+                        "--seed", "4", "--raw-log", raw, "--no-realtime", "--full-precision"},
                        live, dir / "elbowd.err");
     ASSERT_EQ(rc, 0) << read_file(dir / "elbowd.err");
     const std::vector<std::string> out = lines_of(read_file(live));
@@ -250,7 +256,17 @@ TEST(FirmwareE2E, ConfiguredHeadingModeReachesTheTracker) {
     const std::size_t c = static_cast<std::size_t>(it - columns.begin());
     const std::string expect = std::string(mode) == "6d" ? "constraint" : "magnetometer";
     for (std::size_t i = 1; i < out.size(); ++i) ASSERT_EQ(split(out[i])[c], expect) << mode << " row " << i;
-    EXPECT_NE(read_file(raw).find(std::string("heading ") + mode), std::string::npos) << mode;
+    EXPECT_NE(read_file(raw).find(std::string("side left, heading ") + mode), std::string::npos) << mode;
+    if (!exists(kReplay)) GTEST_SKIP() << "elbow-replay not built (" << kReplay << ")";
+    const std::string replayed = dir / "replayed.csv";
+    ASSERT_EQ(run({kReplay, raw, "-o", replayed, "--summary-json", dir / "s.json"}, dir / "replay.out",
+                  dir / "replay.err"),
+              0)
+        << read_file(dir / "replay.err");
+    expect_replay_matches(out, lines_of(read_file(replayed)), mode);
+    const std::string summary = read_file(dir / "s.json");
+    EXPECT_NE(summary.find("\"heading_source\":\"recording\""), std::string::npos) << summary;
+    EXPECT_NE(summary.find("\"side_source\":\"recording\""), std::string::npos) << summary;
   }
 }
 

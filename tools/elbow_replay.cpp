@@ -73,10 +73,50 @@ const char* heading_param_name(const elbowcal::TrackerParams& params) {
   return "auto";
 }
 
+/// What an elbowd raw log's comment line "tick 100 Hz (t step ...), pairing delay N ms, side S,
+/// heading H" says (firmware/src/main.cpp writes it; logs before the heading key have no heading).
+struct RawLogSettings {
+  bool has_side = false;
+  ArmSide side = ArmSide::right;
+  bool has_heading = false;
+  HeadingOption heading = HeadingOption::automatic;
+};
+
+RawLogSettings raw_log_settings(const std::vector<std::string>& comments) {
+  RawLogSettings out;
+  for (const std::string& c : comments) {
+    if (c.rfind("tick 100 Hz (t step ", 0) != 0) continue;
+    // The value after ", <key> ", up to the next comma or the end.
+    const auto value_of = [&c](const std::string& key) -> std::string {
+      const std::string tag = ", " + key + " ";
+      const std::size_t at = c.find(tag);
+      if (at == std::string::npos) return "";
+      const std::size_t from = at + tag.size();
+      const std::size_t to = c.find(',', from);
+      return c.substr(from, to == std::string::npos ? std::string::npos : to - from);
+    };
+    const std::string side = value_of("side");
+    if (side == "left" || side == "right") {
+      out.has_side = true;
+      out.side = side == "left" ? ArmSide::left : ArmSide::right;
+    }
+    const std::string heading = value_of("heading");
+    if (heading == "6d" || heading == "9d" || heading == "auto") {
+      out.has_heading = true;
+      out.heading = heading == "6d"   ? HeadingOption::six_d
+                    : heading == "9d" ? HeadingOption::nine_d
+                                      : HeadingOption::automatic;
+    }
+    break;
+  }
+  return out;
+}
+
 struct Options {
   std::string input;
   std::string output;  ///< empty: stdout
   ArmSide side = ArmSide::right;
+  bool side_given = false;
   bool heading_given = false;
   HeadingOption heading = HeadingOption::automatic;
   bool json = false;
@@ -118,6 +158,7 @@ int parse_args(int argc, char** argv, Options& opt) {
       } else {
         return usage_error("--side must be left or right, not \"" + v + "\"");
       }
+      opt.side_given = true;
     } else if (arg == "--heading") {
       if (!value(v)) return usage_error("--heading needs 6d, 9d or auto");
       if (v == "6d") {
@@ -295,7 +336,10 @@ class Replay {
   std::unique_ptr<OutputCsvWriter> writer_;
   std::FILE* out_file_ = nullptr;
   std::FILE* summary_file_ = nullptr;
-  HeadingOption heading_ = HeadingOption::six_d;  ///< the --heading option, if given
+  HeadingOption heading_ = HeadingOption::six_d;  ///< the mode set (heading_origin_ != tracker_default)
+  std::string heading_origin_ = "tracker_default";  ///< "option", "recording" or "tracker_default"
+  ArmSide side_ = ArmSide::right;                  ///< the side in effect
+  std::string side_origin_ = "default";            ///< "option", "recording" or "default"
   std::string heading_label_;                      ///< mode in effect (6d, 9d or auto)
   double sample_rate_hz_ = kDefaultSampleRate_hz;
   std::size_t rate_differences_ = 0;
@@ -432,12 +476,26 @@ int Replay::run() {
 
   const RecordingLayout& layout = reader_->layout();
   const bool has_mag = layout.has_mag_upper && layout.has_mag_fore;
+  side_ = opt_.side;
+  if (opt_.side_given) side_origin_ = "option";
   if (opt_.heading_given) {
     heading_ = opt_.heading;
-    if (heading_ == HeadingOption::nine_d && !has_mag) {
-      return input_error(reader_->display_name() + ":" + std::to_string(layout.header_line) +
-                         ": --heading 9d needs magnetometer columns mag1_x..z and mag2_x..z");
-    }
+    heading_origin_ = "option";
+  }
+  // An elbowd raw log names the side and heading mode its tracker ran with; an option overrides.
+  const RawLogSettings logged = raw_log_settings(reader_->header_comments());
+  if (!opt_.side_given && logged.has_side) {
+    side_ = logged.side;
+    side_origin_ = "recording";
+  }
+  if (!opt_.heading_given && logged.has_heading) {
+    heading_ = logged.heading;
+    heading_origin_ = "recording";
+  }
+  if (heading_origin_ != "tracker_default" && heading_ == HeadingOption::nine_d && !has_mag) {
+    return input_error(reader_->display_name() + ":" + std::to_string(layout.header_line) +
+                       (heading_origin_ == "option" ? ": --heading 9d" : ": the raw log's heading 9d") +
+                       " needs magnetometer columns mag1_x..z and mag2_x..z");
   }
   have_truth_axes_ = layout.has_flexion_axis_true || layout.has_pronation_axis_true;
   have_truth_angles_ = layout.has_flexion_true || layout.has_pronation_true;
@@ -474,10 +532,11 @@ int Replay::run() {
 
   TrackerParams params;
   params.sample_rate_hz = sample_rate_hz_;
-  params.side = opt_.side;
-  // Without --heading the tracker's own default stands (issue 6: auto when magnetometer data exists).
-  if (opt_.heading_given) set_heading(params, heading_);
-  heading_label_ = opt_.heading_given ? heading_name(heading_) : heading_param_name(params);
+  params.side = side_;
+  // Without --heading (or a raw log's mode) the tracker's own default stands (auto).
+  const bool heading_set = heading_origin_ != "tracker_default";
+  if (heading_set) set_heading(params, heading_);
+  heading_label_ = heading_set ? heading_name(heading_) : heading_param_name(params);
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
@@ -539,13 +598,16 @@ void Replay::print_summary() const {
   if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
   line(skipped);
   std::string heading = "  heading:          ";
-  heading += heading_label_ + (opt_.heading_given ? "" : " (tracker default)");
+  heading += heading_label_ + (heading_origin_ == "option"      ? ""
+                               : heading_origin_ == "recording" ? " (from the raw log's comment)"
+                                                                : " (tracker default)");
   line(heading);
   if (s.heading_source_switches || s.constraint_heading_ticks) {
     line("  heading source:   " + std::to_string(s.constraint_heading_ticks) + " ticks from the constraint, " +
          std::to_string(s.heading_source_switches) + " switches");
   }
-  line(std::string("  side:             ") + (opt_.side == ArmSide::left ? "left" : "right"));
+  line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +
+       (side_origin_ == "recording" ? " (from the raw log's comment)" : ""));
   line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
   std::string conv = "  axes converged:   ";
@@ -663,10 +725,11 @@ std::string Replay::summary_json() const {
   j.integer("tracker_skipped_samples", s.skipped_samples);
   j.key("heading");
   j.text += "\"" + heading_label_ + "\"";
-  j.string("heading_source", opt_.heading_given ? "option" : "tracker_default");
+  j.string("heading_source", heading_origin_);
   j.integer("heading_source_switches", s.heading_source_switches);
   j.integer("constraint_heading_ticks", s.constraint_heading_ticks);
-  j.string("side", opt_.side == ArmSide::left ? "left" : "right");
+  j.string("side", side_ == ArmSide::left ? "left" : "right");
+  j.string("side_source", side_origin_);
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
   j.boolean("motion_started", s.motion_started);

@@ -226,6 +226,9 @@ ReadStatus RecordingReader::next_content_line(std::string_view& content) {
           view.find("gyr1_x") != std::string_view::npos) {
         commented_header_line_ = line_;
       }
+      if (state_ == State::need_header && header_comments_.size() < kMaxHeaderComments) {
+        header_comments_.emplace_back(trim(view.substr(1)));
+      }
       continue;
     }
     content = view;

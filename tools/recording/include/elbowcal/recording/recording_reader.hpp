@@ -133,6 +133,10 @@ class RecordingReader {
   uint64_t first_skipped_line() const { return first_skipped_line_; }
   /// Lines read so far (1-based number of the last line read).
   uint64_t line() const { return line_; }
+  /// The '#' comment lines before the header, without the '#' and surrounding blanks (at most
+  /// kMaxHeaderComments; elbowd's raw log states its side and heading mode there).
+  const std::vector<std::string>& header_comments() const { return header_comments_; }
+  static constexpr std::size_t kMaxHeaderComments = 32;
 
   /// Number of known column slots (t, 12 required IMU fields, 6 mag, 2 truth angles, 6 truth axes).
   static constexpr std::size_t kSlotCount = 27;
@@ -154,6 +158,7 @@ class RecordingReader {
   State state_ = State::need_header;
   uint64_t line_ = 0;
   uint64_t commented_header_line_ = 0;  ///< a '#' line before the header that names gyr1_x
+  std::vector<std::string> header_comments_;
   uint64_t rows_ = 0;
   uint64_t skipped_rows_ = 0;
   uint64_t first_skipped_line_ = 0;
