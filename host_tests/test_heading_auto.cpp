@@ -3,6 +3,7 @@
 // during a field disturbance at the forearm and back afterwards; identical to 9d in a clean field).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -178,10 +179,14 @@ TEST(HeadingAuto, SwitchesToTheConstraintDuringADisturbanceAndBackAfterwards) {
     const sim::SimParams p = disturbed(seed);
     const AutoRun a = run(p, HeadingMode::automatic);
     ASSERT_TRUE(a.summary.converged);
+    // The start phase (6d) hands over to the magnetometers in the clean field before the disturbance.
+    ASSERT_TRUE(a.summary.magnetometer_handover);
+    ASSERT_LT(a.summary.magnetometer_handover_t_s, 15.0);
     double first_constraint_s = -1.0, last_constraint_s = -1.0;
     for (const TrackerOutput& o : a.outputs) {
       ASSERT_TRUE(std::isfinite(o.heading_offset_deg) && std::isfinite(o.heading_rating));
       ASSERT_TRUE(!o.angles_valid || (std::isfinite(o.flexion_deg) && std::isfinite(o.pronation_deg)));
+      if (o.t_s <= a.summary.magnetometer_handover_t_s) continue;
       if (o.heading_source == HeadingSource::constraint) {
         if (first_constraint_s < 0.0) first_constraint_s = o.t_s;
         last_constraint_s = o.t_s;
@@ -207,18 +212,66 @@ TEST(HeadingAuto, SwitchesToTheConstraintDuringADisturbanceAndBackAfterwards) {
   }
 }
 
-TEST(HeadingAuto, EqualsNineDimensionalInACleanField) {
+TEST(HeadingAuto, StartsAsSixDimensionalAndHandsOverInACleanField) {
   sim::SimParams p;
   p.seed = 5;
   p.duration_s = 40.0;
   const AutoRun a = run(p, HeadingMode::automatic);
+  const AutoRun six = run(p, HeadingMode::imu_6d);
   const AutoRun nine = run(p, HeadingMode::mag_9d);
-  ASSERT_EQ(a.outputs.size(), nine.outputs.size());
+  ASSERT_EQ(a.outputs.size(), six.outputs.size());
+  ASSERT_TRUE(a.summary.converged);
+  ASSERT_TRUE(a.summary.magnetometer_handover);
+  // Hands over once the magnetometers have agreed with delta for handover_agree_s after convergence.
+  EXPECT_GE(a.summary.magnetometer_handover_t_s, a.summary.converged_t_s + TrackerParams{}.handover_agree_s);
+  EXPECT_LT(a.summary.magnetometer_handover_t_s, a.summary.converged_t_s + 10.0);
   EXPECT_EQ(a.summary.heading_source_switches, 0u);
-  EXPECT_EQ(a.summary.constraint_heading_ticks, 0u);
+  std::size_t start_ticks = 0;
   for (std::size_t i = 0; i < a.outputs.size(); ++i) {
-    ASSERT_EQ(a.outputs[i].flexion_deg, nine.outputs[i].flexion_deg) << i;
-    ASSERT_EQ(a.outputs[i].pronation_deg, nine.outputs[i].pronation_deg) << i;
+    const TrackerOutput& o = a.outputs[i];
+    if (o.t_s <= a.summary.magnetometer_handover_t_s) {
+      // Until the hand-over, auto is 6d bit for bit (the 6D reference filters are 6d's filters).
+      ++start_ticks;
+      ASSERT_EQ(o.flexion_deg, six.outputs[i].flexion_deg) << i;
+      ASSERT_EQ(o.pronation_deg, six.outputs[i].pronation_deg) << i;
+      ASSERT_EQ(o.heading_offset_deg, six.outputs[i].heading_offset_deg) << i;
+      ASSERT_EQ(o.heading_source, HeadingSource::constraint) << i;
+    } else {
+      ASSERT_EQ(o.heading_source, HeadingSource::magnetometer) << i;
+      ASSERT_TRUE(o.angles_valid) << i;  // no gap at the hand-over
+    }
+  }
+  EXPECT_EQ(a.summary.constraint_heading_ticks, start_ticks);
+  double af = 0.0, ap = 0.0, nf = 0.0, np = 0.0;
+  rmse_from(a, a.summary.motion_onset_t_s + 10.0, af, ap);
+  rmse_from(nine, nine.summary.motion_onset_t_s + 10.0, nf, np);
+  EXPECT_LT(af, nf + 0.3);
+  EXPECT_LT(ap, np + 0.3);
+}
+
+TEST(HeadingAuto, AFieldDisturbedAtTheZeroPoseDoesNotReachTheAngles) {
+  // 40 deg at the forearm from 0 s for 10 s: through the zero pose and the first seconds of motion.
+  // 9d takes its zero pose and its first axes in the disturbed frame; auto starts on the constraint
+  // and hands over only once the 9d filters agree with it again.
+  for (uint64_t seed : {2u, 5u}) {
+    SCOPED_TRACE(seed);
+    sim::SimParams p = disturbed(seed);
+    p.mag_disturbances[0].start_s = 0.0;
+    p.mag_disturbances[0].duration_s = 10.0;
+    const AutoRun a = run(p, HeadingMode::automatic);
+    const AutoRun nine = run(p, HeadingMode::mag_9d);
+    ASSERT_TRUE(a.summary.converged);
+    if (a.summary.magnetometer_handover) {
+      EXPECT_GT(a.summary.magnetometer_handover_t_s, 20.0);
+    }
+    double af = 0.0, ap = 0.0, nf = 0.0, np = 0.0;
+    rmse_from(a, a.summary.motion_onset_t_s + 10.0, af, ap);
+    EXPECT_LT(af, 1.5);
+    EXPECT_LT(ap, 2.0);
+    if (nine.summary.converged) {
+      rmse_from(nine, std::max(nine.summary.motion_onset_t_s + 10.0, nine.summary.converged_t_s), nf, np);
+      EXPECT_GT(np, ap + 5.0) << "the disturbance should hurt 9d; otherwise this test shows nothing";
+    }
   }
 }
 

@@ -606,6 +606,10 @@ void Replay::print_summary() const {
     line("  heading source:   " + std::to_string(s.constraint_heading_ticks) + " ticks from the constraint, " +
          std::to_string(s.heading_source_switches) + " switches");
   }
+  if (s.magnetometer_handover) {
+    line("  magnetometers:    R's heading handed over at t = " + fmt("%.3f", s.magnetometer_handover_t_s) +
+         " s (agreed with the constraint)");
+  }
   line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +
        (side_origin_ == "recording" ? " (from the raw log's comment)" : ""));
   line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
@@ -728,6 +732,8 @@ std::string Replay::summary_json() const {
   j.string("heading_source", heading_origin_);
   j.integer("heading_source_switches", s.heading_source_switches);
   j.integer("constraint_heading_ticks", s.constraint_heading_ticks);
+  j.boolean("magnetometer_handover", s.magnetometer_handover);
+  j.number_or_null("magnetometer_handover_t_s", s.magnetometer_handover, s.magnetometer_handover_t_s);
   j.string("side", side_ == ArmSide::left ? "left" : "right");
   j.string("side_source", side_origin_);
   j.boolean("zero_pose_taken", s.zero_pose_taken);

@@ -62,6 +62,15 @@ void HeadingMonitor::update_reference(double h_rad) {
   }
 }
 
+void HeadingMonitor::restart_reference() {
+  state_.reference_started = false;
+  state_.reanchor = false;
+  state_.reference_level_rad = 0.0;
+  state_.reference_rate_rad_per_tick = 0.0;
+  state_.reference_innovation_rad = 0.0;
+  state_.reference_ticks = 0;
+}
+
 void HeadingMonitor::update(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_rad_s, const Quat& q_upper,
                             const Quat& q_fore, const Vec3& flexion_axis_upper, const Vec3& pronation_axis_fore,
                             bool axes_trusted) {

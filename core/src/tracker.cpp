@@ -207,11 +207,12 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
 
   if (!heading_resolved_) {
-    // auto: a recording without magnetometers estimates delta (6d); one with them uses the 9d
-    // filters and lets the heading monitor switch R's heading to the constraint when they disagree.
+    // auto: a recording without magnetometers estimates delta (6d). One with them starts as 6d too
+    // (on the reference filters) and hands R's heading to the 9d filters once they agree with it.
     const bool has_mag = sample.upper.has_mag && sample.fore.has_mag;
     heading_in_effect_ = has_mag ? HeadingMode::automatic : HeadingMode::imu_6d;
-    heading_estimated_ = !has_mag;
+    heading_estimated_ = true;
+    start_phase_ = has_mag;
     heading_resolved_ = true;
   }
   const bool use_mag =
@@ -223,18 +224,40 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
     filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
   }
-  const Quat q_upper = filter_upper_.orientation();
-  const Quat q_fore = filter_fore_.orientation();
+  const bool automatic = heading_in_effect_ == HeadingMode::automatic;
+  if (automatic) {
+    reference_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
+    reference_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
+  }
+  // The 9d filters' orientations (6d mode: the only filters), and the ones the window, the zero
+  // pose and the angles use: in auto's start phase the 6D reference filters (exactly 6d).
+  const Quat q_upper_mag = filter_upper_.orientation();
+  const Quat q_fore_mag = filter_fore_.orientation();
+  const OrientationFilter<double>& used_upper = start_phase_ ? reference_upper_ : filter_upper_;
+  const OrientationFilter<double>& used_fore = start_phase_ ? reference_fore_ : filter_fore_;
+  const Quat q_upper = used_upper.orientation();
+  const Quat q_fore = used_fore.orientation();
   const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();  // delta = 0
   // The orientations that belong with this tick's gyro samples: each filter applies its sample as
   // the constant rate of the step from the previous orientation to this one, so the sample's instant
   // is the step's midpoint. Pairing it with the step's end put the relative orientation half a
   // sample (|w| dt / 2, ~1 deg at the forearm's peak rate) ahead of the rates: a residual that the
   // heading offset and the flexion axis absorbed together (docs/axis-estimator.md).
-  const Quat q_upper_window = state_.have_previous_orientation ? midpoint(state_.previous_upper, q_upper) : q_upper;
-  const Quat q_fore_window = state_.have_previous_orientation ? midpoint(state_.previous_fore, q_fore) : q_fore;
-  state_.previous_upper = q_upper;
-  state_.previous_fore = q_fore;
+  const bool have_previous = state_.have_previous_orientation;
+  const Quat q_upper_mag_window = have_previous ? midpoint(state_.previous_upper, q_upper_mag) : q_upper_mag;
+  const Quat q_fore_mag_window = have_previous ? midpoint(state_.previous_fore, q_fore_mag) : q_fore_mag;
+  Quat q_upper_window = q_upper_mag_window;
+  Quat q_fore_window = q_fore_mag_window;
+  if (start_phase_) {
+    q_upper_window = have_previous ? midpoint(state_.previous_reference_upper, q_upper) : q_upper;
+    q_fore_window = have_previous ? midpoint(state_.previous_reference_fore, q_fore) : q_fore;
+  }
+  state_.previous_upper = q_upper_mag;
+  state_.previous_fore = q_fore_mag;
+  if (automatic) {
+    state_.previous_reference_upper = reference_upper_.orientation();
+    state_.previous_reference_fore = reference_fore_.orientation();
+  }
   state_.have_previous_orientation = true;
 
   // Zero pose.
@@ -264,8 +287,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   // auto with magnetometers: while the monitor hands the heading to the constraint, the window and
   // the angles see the forearm's frame turned by the constraint's delta (R1^T Rz(delta) R2).
   const bool monitored = !heading_estimated_;
-  const bool constraint_heading =
-      heading_in_effect_ == HeadingMode::automatic && heading_monitor_.source() == HeadingSource::constraint;
+  const bool constraint_heading = monitored && automatic && heading_monitor_.source() == HeadingSource::constraint;
   const Quat q_fore_applied =
       constraint_heading ? turned_about_vertical(q_fore, heading_monitor_.applied_delta_rad()) : q_fore;
 
@@ -281,16 +303,22 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     // window's rates and orientations agree. A raw bias of 0.5 deg/s per axis (0.015 rad/s) is as
     // large a residual as a degree of axis error causes at half speed (~1 rad/s).
     // (constraint_heading is false here: q_fore_applied is q_fore.)
-    estimator().push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
-                     sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_window, q_fore_window);
+    estimator().push(sample.upper.gyr_rad_s - used_upper.gyro_bias_rad_s(),
+                     sample.fore.gyr_rad_s - used_fore.gyro_bias_rad_s(), q_upper_window, q_fore_window);
     const AxisStepReport step = estimator().step();
     out.hold = step.updated ? HoldReason::none : step.hold;
   }
-  if (monitored && heading_in_effect_ == HeadingMode::automatic) {
-    reference_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
-    reference_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
-    heading_monitor_.update_reference(heading_between(q_fore, reference_fore_.orientation()) -
-                                      heading_between(q_upper, reference_upper_.orientation()));
+  if (start_phase_) {
+    // The 9d filters' window fills alongside (no step) so that it is full at the hand-over.
+    estimator_fixed_.push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
+                          sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_mag_window,
+                          q_fore_mag_window);
+  }
+  double mag_relative_heading_rad = 0.0;  // h: the 9d frames' relative heading against the 6D ones
+  if (automatic) {
+    mag_relative_heading_rad = heading_between(q_fore_mag, reference_fore_.orientation()) -
+                               heading_between(q_upper_mag, reference_upper_.orientation());
+    heading_monitor_.update_reference(mag_relative_heading_rad);
   }
   if (monitored) {
     // The monitor sees the raw 9d orientations and the estimator's (unsmoothed) axes.
@@ -406,7 +434,49 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angles.pronation_rad * kDegPerRad;
     out.carrying_deg = angles.carrying_rad * kDegPerRad;
   }
+  if (start_phase_) update_handover(sample, use_mag, mag_relative_heading_rad);
   return out;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, bool use_mag,
+                                                 double mag_relative_heading_rad) {
+  // With 9d frames R1m = Rz(h_u) R1, R2m = Rz(h_f) R2 (R1, R2 the 6D reference frames),
+  // R1m^T R2m = R1^T Rz(h_f - h_u) R2: the magnetometers agree with the constraint when h = delta.
+  const AxisEstimator& constraint = estimator_heading_;
+  const double delta_rad = constraint.heading_offset_rad();
+  double disagreement_rad = mag_relative_heading_rad - delta_rad;
+  while (disagreement_rad > kPi) disagreement_rad -= 2.0 * kPi;
+  while (disagreement_rad < -kPi) disagreement_rad += 2.0 * kPi;
+  state_.handover_disagreement_rad = std::isfinite(disagreement_rad) ? disagreement_rad : kPi;
+  const bool judged = use_mag && state_.state == TrackerState::tracking && constraint.converged() &&
+                      std::isfinite(constraint.heading_rating()) &&
+                      constraint.heading_rating() >= params_.handover_min_rating;
+  if (!use_mag || state_.state != TrackerState::tracking || !constraint.converged()) {
+    // Nothing to compare with yet: the count and the gyro reference start when delta is trusted.
+    state_.handover_agree_ticks = 0;
+    heading_monitor_.restart_reference();
+    return;
+  }
+  if (!judged) return;  // delta held (rest, weak excitation): the count holds too
+  if (std::abs(state_.handover_disagreement_rad) * kDegPerRad >= params_.handover_agree_deg) {
+    // Disagreement (a disturbed field, a 9d filter still converging): start over, and anchor the
+    // monitor's gyro reference only on a field the constraint has confirmed.
+    state_.handover_agree_ticks = 0;
+    heading_monitor_.restart_reference();
+    return;
+  }
+  ++state_.handover_agree_ticks;
+  if (static_cast<double>(state_.handover_agree_ticks) * sample_period_s(params_) < params_.handover_agree_s) return;
+
+  // Hand over: the fixed-delta window (filled on the 9d filters) starts from the constraint's axes;
+  // the zero pose, in the constraint's frame, is the true relative orientation and stays (locked).
+  estimator_fixed_.start_from(constraint.flexion_axis(), constraint.pronation_axis());
+  state_.zero_heading_known = true;
+  start_phase_ = false;
+  heading_estimated_ = false;
+  summary_.magnetometer_handover = true;
+  summary_.magnetometer_handover_t_s = sample.t_s;
 }
 
 template class BasicElbowTracker<100>;

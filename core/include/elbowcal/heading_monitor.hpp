@@ -98,6 +98,10 @@ class HeadingMonitor {
   /// The gyro reference, once per tick before update(): h = (heading of the forearm's 9D frame
   /// relative to its 6D frame) - (the same for the upper arm) [rad]. Non-finite: ignored.
   void update_reference(double mag_minus_gyro_heading_rad);
+  /// Forget the gyro reference (level, drift rate, warm-up): the next update_reference() starts it
+  /// afresh. The tracker's start phase calls it while the magnetometers disagree with the
+  /// constraint, so that the reference is anchored only on a field the constraint has confirmed.
+  void restart_reference();
 
   void update(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_rad_s, const Quat& q_upper, const Quat& q_fore,
               const Vec3& flexion_axis_upper, const Vec3& pronation_axis_fore, bool axes_trusted);

@@ -33,6 +33,8 @@ struct TrackerSummary {
   bool pronation_sign_from_gravity = false;///< false: forearm near horizontal at zero pose
   uint32_t heading_source_switches = 0;    ///< auto: changes between magnetometer and constraint
   uint64_t constraint_heading_ticks = 0;   ///< ticks whose R(1<-2) heading came from the constraint
+  bool magnetometer_handover = false;      ///< auto: the start phase (6d) handed over to the magnetometers
+  double magnetometer_handover_t_s = 0.0;  ///< when it did
 };
 
 /// Mutable tracker state beyond the components' own (fixed size).
@@ -63,6 +65,10 @@ struct TrackerInternalState {
   bool have_previous_orientation = false;  ///< the filters' orientations of the last valid tick exist
   Quat previous_upper = Quat::Identity();  ///< filter orientations of the last valid tick
   Quat previous_fore = Quat::Identity();
+  Quat previous_reference_upper = Quat::Identity();  ///< auto: the 6D reference filters' ones
+  Quat previous_reference_fore = Quat::Identity();
+  uint32_t handover_agree_ticks = 0;  ///< auto start phase: rated ticks of agreement so far
+  double handover_disagreement_rad = 0.0;  ///< auto start phase: wrap(9d relative heading - delta) [rad]
 };
 
 /// The tracker for an axis window of kWindow samples. Instantiated (core/src/tracker.cpp) for
@@ -83,6 +89,11 @@ class BasicElbowTracker {
   const AxisEstimator& axis_estimator() const { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
   /// The heading mode in effect (auto resolved at the first valid sample).
   HeadingMode heading_in_effect() const { return heading_in_effect_; }
+  /// auto with magnetometers: still in the start phase (6d on the reference filters, before the
+  /// hand-over to the magnetometers).
+  bool in_start_phase() const { return start_phase_; }
+  /// auto start phase: the 9d filters' relative heading minus the constraint's delta [rad].
+  double handover_disagreement_rad() const { return state_.handover_disagreement_rad; }
   const OrientationFilter<double>& filter_upper() const { return filter_upper_; }
   const OrientationFilter<double>& filter_fore() const { return filter_fore_; }
   const ZeroPoseDetector& zero_pose_detector() const { return zero_pose_; }
@@ -93,6 +104,7 @@ class BasicElbowTracker {
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
   double quality() const;
+  void update_handover(const PairedSample& sample, bool use_mag, double mag_relative_heading_rad);
 
   TrackerParams params_;
   OrientationFilter<double> filter_upper_;
@@ -102,10 +114,14 @@ class BasicElbowTracker {
   AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
   bool heading_estimated_ = false;   ///< which of the two steps
   bool heading_resolved_ = false;    ///< auto mode has seen its first valid sample
+  /// auto with magnetometers, before the hand-over: the window, the zero pose and the angles use the
+  /// 6D reference filters with the constraint's delta (exactly 6d), while the 9d filters run and
+  /// fill estimator_fixed_'s window (push only) for the hand-over.
+  bool start_phase_ = false;
   HeadingMode heading_in_effect_ = HeadingMode::mag_9d;
   AxisEstimator& estimator() { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
   HeadingMonitor heading_monitor_;   ///< 9d/auto: constraint vs magnetometer heading
-  OrientationFilter<double> reference_upper_;  ///< auto: 6D filter, the monitor's gyro reference
+  OrientationFilter<double> reference_upper_;  ///< auto: 6D filter, the start phase's and the monitor's gyro reference
   OrientationFilter<double> reference_fore_;
   bool axes_held_ = false;           ///< auto, field disturbed: estimator paused, output axes frozen
   ElbowAngleDecomposer decomposer_;

@@ -58,8 +58,10 @@ struct TrackerOutput {
 enum class HeadingMode : uint8_t {
   mag_9d,     ///< filters use their magnetometers; delta = 0 (trust the field)
   imu_6d,     ///< magnetometers ignored; delta estimated from the joint constraint
-  /// default. Without magnetometers (first sample): 6d. With them: 9d filters, and a HeadingMonitor
-  /// hands R(1<-2)'s heading to the constraint while the two disagree (a local disturbance).
+  /// default. Without magnetometers (first sample): 6d. With them: starts as 6d (the constraint's
+  /// delta, immune to a field disturbed at start-up), hands R(1<-2)'s heading to the 9d filters once
+  /// their relative heading has agreed with delta for handover_agree_s, and from then on a
+  /// HeadingMonitor hands it back to the constraint while the two disagree (a local disturbance).
   automatic,
 };
 const char* to_string(HeadingMode m);
@@ -98,6 +100,14 @@ struct TrackerParams {
   uint32_t flexion_sign_min_samples = 100;
   /// Heading estimated: delta rating needed for a flexion-sign sample [1], default 0.3.
   double flexion_sign_min_heading_rating = 0.3;
+  /// auto, start phase: |(9d relative heading) - delta| below which the magnetometers agree with the
+  /// constraint [deg], default 2.
+  double handover_agree_deg = 2.0;
+  /// auto, start phase: how long they must agree, counted on ticks where delta is rated, before R's
+  /// heading is handed to the magnetometers [s], default 5. A rated disagreement restarts the count.
+  double handover_agree_s = 5.0;
+  /// auto, start phase: delta rating for a tick to count towards (or against) the agreement [1], default 0.5.
+  double handover_min_rating = 0.5;
 };
 
 }  // namespace elbowcal
