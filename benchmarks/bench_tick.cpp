@@ -1,12 +1,14 @@
 // One full tracker tick (2 orientation-filter updates, one axis-estimator step on the window, the
 // zero-pose detector and the angle decomposition) for window lengths M in {100, 250, 500, 1000},
-// in 9D (simulated magnetometers, delta fixed) and 6D (no magnetometer columns: auto resolves to
-// 6d and the estimator also fits the heading offset delta).
+// in 9D (simulated magnetometers, auto after its hand-over to the magnetometers, delta fixed), 6D
+// (no magnetometer columns: auto resolves to 6d and the estimator also fits the heading offset
+// delta) and auto's start phase (magnetometers, hand-over disabled: the 6D step on the reference
+// filters plus the 9d filters and their window filling alongside, the dearest tick).
 //
 //   build/host-release/benchmarks/bench_tick                      Google Benchmark, ns per tick
-//                                                                 (BM_Tick<M> 9D, BM_Tick6D<M> 6D)
+//                                          (BM_Tick<M> 9D, BM_Tick6D<M> 6D, BM_TickStart<M> start)
 //   valgrind --tool=callgrind --instr-atstart=no build/host-release/benchmarks/bench_tick
-//     --callgrind 500 2000 [6d]                                     instructions per tick (M=500)
+//     --callgrind 500 2000 [6d|9d|start]                            instructions per tick (M=500)
 // scripts/callgrind_tick.sh wraps the second form. Figures: docs/performance.md.
 #include <benchmark/benchmark.h>
 #include <valgrind/callgrind.h>
@@ -44,12 +46,21 @@ const std::vector<PairedSample>& recording(bool six_d) {
   return six_d ? samples_6d : samples_9d;
 }
 
-constexpr std::size_t kWarmupTicks = 1500;  // zero pose taken, axes converged, tracking
+constexpr std::size_t kWarmupTicks = 1500;  // zero pose taken, axes converged, tracking (9D: handed over)
 
-template <int kWindow, bool kSixD = false>
+enum class Mode { nine_d, six_d, start_phase };
+
+/// auto's start phase for good: the hand-over needs an agreement that never ends.
+TrackerParams tracker_params(Mode mode) {
+  TrackerParams p;
+  if (mode == Mode::start_phase) p.handover_agree_s = 1e9;
+  return p;
+}
+
+template <int kWindow, bool kSixD = false, Mode kMode = kSixD ? Mode::six_d : Mode::nine_d>
 void BM_Tick(benchmark::State& state) {
   const auto& samples = recording(kSixD);
-  auto tracker = std::make_unique<BasicElbowTracker<kWindow>>();
+  auto tracker = std::make_unique<BasicElbowTracker<kWindow>>(tracker_params(kMode));
   for (std::size_t i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
   std::size_t i = kWarmupTicks;
   for (auto _ : state) {
@@ -58,7 +69,7 @@ void BM_Tick(benchmark::State& state) {
       // Wrapping the recording is a jump in time and pose: a fresh, warmed-up tracker, untimed (an
       // old one would take the jump for a magnetic disturbance and pause its window: auto mode).
       state.PauseTiming();
-      tracker = std::make_unique<BasicElbowTracker<kWindow>>();
+      tracker = std::make_unique<BasicElbowTracker<kWindow>>(tracker_params(kMode));
       for (i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
       state.ResumeTiming();
     }
@@ -77,12 +88,18 @@ BENCHMARK(BM_Tick6D<100>);
 BENCHMARK(BM_Tick6D<250>);
 BENCHMARK(BM_Tick6D<500>);
 BENCHMARK(BM_Tick6D<1000>);
+template <int kWindow>
+void BM_TickStart(benchmark::State& state) {
+  BM_Tick<kWindow, false, Mode::start_phase>(state);
+}
+BENCHMARK(BM_TickStart<500>);
 
 /// Runs `ticks` ticks with callgrind instrumentation on, after the warm-up with it off.
 template <int kWindow>
-int callgrind_run(std::size_t ticks, bool six_d) {
+int callgrind_run(std::size_t ticks, Mode mode) {
+  const bool six_d = mode == Mode::six_d;
   const auto& samples = recording(six_d);
-  auto tracker = std::make_unique<BasicElbowTracker<kWindow>>();
+  auto tracker = std::make_unique<BasicElbowTracker<kWindow>>(tracker_params(mode));
   for (std::size_t i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
   std::size_t i = kWarmupTicks;
   double sink = 0.0;
@@ -92,8 +109,9 @@ int callgrind_run(std::size_t ticks, bool six_d) {
     if (++i == samples.size()) i = kWarmupTicks;
   }
   CALLGRIND_STOP_INSTRUMENTATION;
-  std::printf("callgrind: %zu ticks at M=%d, %s, state %s (checksum %.3f)\n", ticks, kWindow,
-              to_string(tracker->heading_in_effect()), to_string(tracker->tick(samples[i]).state), sink);
+  std::printf("callgrind: %zu ticks at M=%d, %s%s, state %s (checksum %.3f)\n", ticks, kWindow,
+              to_string(tracker->heading_in_effect()), tracker->in_start_phase() ? " start phase" : "",
+              to_string(tracker->tick(samples[i]).state), sink);
   return 0;
 }
 
@@ -103,16 +121,20 @@ int main(int argc, char** argv) {
   if ((argc == 4 || argc == 5) && std::strcmp(argv[1], "--callgrind") == 0) {
     const int window = std::atoi(argv[2]);
     const auto ticks = static_cast<std::size_t>(std::atol(argv[3]));
-    const bool six_d = argc == 5 && std::strcmp(argv[4], "6d") == 0;
-    if (argc == 5 && !six_d && std::strcmp(argv[4], "9d") != 0) {
-      std::fprintf(stderr, "bench_tick: --callgrind M N [6d|9d]\n");
+    Mode mode = Mode::nine_d;
+    if (argc == 5 && std::strcmp(argv[4], "6d") == 0) {
+      mode = Mode::six_d;
+    } else if (argc == 5 && std::strcmp(argv[4], "start") == 0) {
+      mode = Mode::start_phase;
+    } else if (argc == 5 && std::strcmp(argv[4], "9d") != 0) {
+      std::fprintf(stderr, "bench_tick: --callgrind M N [6d|9d|start]\n");
       return 2;
     }
     switch (window) {
-      case 100: return callgrind_run<100>(ticks, six_d);
-      case 250: return callgrind_run<250>(ticks, six_d);
-      case 500: return callgrind_run<500>(ticks, six_d);
-      case 1000: return callgrind_run<1000>(ticks, six_d);
+      case 100: return callgrind_run<100>(ticks, mode);
+      case 250: return callgrind_run<250>(ticks, mode);
+      case 500: return callgrind_run<500>(ticks, mode);
+      case 1000: return callgrind_run<1000>(ticks, mode);
       default: std::fprintf(stderr, "bench_tick: --callgrind M must be 100, 250, 500 or 1000\n"); return 2;
     }
   }

@@ -123,6 +123,41 @@ TEST(HeadingMonitor, APermanentStepEndsTheConstraintEpisodeAfterTheTimeout) {
   EXPECT_EQ(monitor.source(), HeadingSource::magnetometer);
 }
 
+TEST(HeadingMonitor, ARestartedReferenceWarmsUpAgainAndAnchorsOnTheNewLevel) {
+  // The tracker's start phase restarts the reference while the magnetometers disagree with the
+  // constraint: the level inside a disturbance must not become the reference, and no switch may
+  // come before a fresh warm-up.
+  const Kinematics k;
+  const double dt = 0.01;
+  const auto tick = [&](HeadingMonitor& m, double t, double h_deg) {
+    m.update_reference(h_deg * kRadPerDeg);
+    const Vec3 w1 = Kinematics::rate(k.upper(t), k.upper(t + dt), dt);
+    const Vec3 w2 = Kinematics::rate(k.fore(t), k.fore(t + dt), dt);
+    m.update(w1, w2, k.upper(t + 0.5 * dt), k.fore(t + 0.5 * dt), k.flexion_axis, k.pronation_axis, true);
+  };
+  HeadingMonitor monitor;
+  for (int i = 0; i < 800; ++i) tick(monitor, i * dt, 30.0);  // anchored at 30 deg ("inside a disturbance")
+  EXPECT_EQ(monitor.source(), HeadingSource::magnetometer);
+  monitor.restart_reference();
+  EXPECT_EQ(monitor.state().reference_ticks, 0u);
+  EXPECT_FALSE(monitor.state().reference_started);
+  // The field clears to 0 deg: after the restart that is the reference, not a 30 deg disagreement.
+  for (int i = 800; i < 2000; ++i) {
+    tick(monitor, i * dt, 0.0);
+    ASSERT_EQ(monitor.source(), HeadingSource::magnetometer) << i;
+  }
+  EXPECT_NEAR(monitor.state().reference_level_rad * kDegPerRad, 0.0, 1e-6);
+  // Without the restart the same history switches at once (this test can fail).
+  HeadingMonitor kept;
+  for (int i = 0; i < 800; ++i) tick(kept, i * dt, 30.0);
+  bool switched = false;
+  for (int i = 800; i < 1000 && !switched; ++i) {
+    tick(kept, i * dt, 0.0);
+    switched = kept.source() == HeadingSource::constraint;
+  }
+  EXPECT_TRUE(switched);
+}
+
 struct AutoRun {
   std::vector<TrackerOutput> outputs;
   std::vector<sim::PhysicalState> truth;

@@ -327,7 +327,7 @@ TEST(Tracker, AbsurdInputNeverProducesNaN) {
 TEST(Tracker, TickDoesNotAllocate) {
   sim::SimParams p;
   p.seed = 61;
-  p.duration_s = 20.0;
+  p.duration_s = 25.0;
   sim::ArmSimulator simulator(p);
   std::vector<PairedSample> samples;
   sim::SimSample s;
@@ -341,6 +341,7 @@ TEST(Tracker, TickDoesNotAllocate) {
   const long after = g_allocations.load();
   EXPECT_EQ(after - before, 0) << "heap allocations on the tick path";
   EXPECT_TRUE(tracker->summary().converged);  // the ticks did real work
+  EXPECT_TRUE(tracker->summary().magnetometer_handover);  // auto's start phase and its hand-over too
 }
 
 }  // namespace

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Instructions per tracker tick, counted by callgrind (stable on noisy machines, unlike times).
-#   scripts/callgrind_tick.sh [BUILD_DIR] [6d|9d] [M...]
+#   scripts/callgrind_tick.sh [BUILD_DIR] [6d|9d|start] [M...]
 # default: build/host-release, 9d (simulated magnetometers), M = 100 250 500 1000.
 # 6d: the same recording without magnetometer columns (the estimator also fits the heading offset).
+# start: auto's start phase held for good (6D step plus the 9d filters and their window alongside).
 set -euo pipefail
 build="${1:-build/host-release}"; shift || true
 mode=9d
-if [ $# -gt 0 ] && { [ "$1" = 6d ] || [ "$1" = 9d ]; }; then mode="$1"; shift; fi
+if [ $# -gt 0 ] && { [ "$1" = 6d ] || [ "$1" = 9d ] || [ "$1" = start ]; }; then mode="$1"; shift; fi
 windows=("$@"); [ ${#windows[@]} -gt 0 ] || windows=(100 250 500 1000)
 ticks=2000
 out=$(mktemp -d)

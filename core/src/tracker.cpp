@@ -308,12 +308,6 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     const AxisStepReport step = estimator().step();
     out.hold = step.updated ? HoldReason::none : step.hold;
   }
-  if (start_phase_) {
-    // The 9d filters' window fills alongside (no step) so that it is full at the hand-over.
-    estimator_fixed_.push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
-                          sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_mag_window,
-                          q_fore_mag_window);
-  }
   double mag_relative_heading_rad = 0.0;  // h: the 9d frames' relative heading against the 6D ones
   if (automatic) {
     mag_relative_heading_rad = heading_between(q_fore_mag, reference_fore_.orientation()) -
@@ -434,13 +428,14 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angles.pronation_rad * kDegPerRad;
     out.carrying_deg = angles.carrying_rad * kDegPerRad;
   }
-  if (start_phase_) update_handover(sample, use_mag, mag_relative_heading_rad);
+  if (start_phase_) update_handover(sample, use_mag, mag_relative_heading_rad, q_upper_mag_window, q_fore_mag_window);
   return out;
 }
 
 template <int kWindow>
 void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, bool use_mag,
-                                                 double mag_relative_heading_rad) {
+                                                 double mag_relative_heading_rad, const Quat& q_upper_mag_window,
+                                                 const Quat& q_fore_mag_window) {
   // With 9d frames R1m = Rz(h_u) R1, R2m = Rz(h_f) R2 (R1, R2 the 6D reference frames),
   // R1m^T R2m = R1^T Rz(h_f - h_u) R2: the magnetometers agree with the constraint when h = delta.
   const AxisEstimator& constraint = estimator_heading_;
@@ -458,15 +453,21 @@ void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, boo
     heading_monitor_.restart_reference();
     return;
   }
-  if (!judged) return;  // delta held (rest, weak excitation): the count holds too
-  if (std::abs(state_.handover_disagreement_rad) * kDegPerRad >= params_.handover_agree_deg) {
+  if (judged && std::abs(state_.handover_disagreement_rad) * kDegPerRad >= params_.handover_agree_deg) {
     // Disagreement (a disturbed field, a 9d filter still converging): start over, and anchor the
     // monitor's gyro reference only on a field the constraint has confirmed.
     state_.handover_agree_ticks = 0;
     heading_monitor_.restart_reference();
     return;
   }
-  ++state_.handover_agree_ticks;
+  if (judged) ++state_.handover_agree_ticks;  // unjudged (delta held: rest, weak excitation): the count holds
+  if (state_.handover_agree_ticks == 0) return;
+  // While they agree, the 9d filters' window fills (no step), so that at the hand-over it holds the
+  // samples of the confirmed field (handover_agree_s = M / rate: all of them at M = 500).
+  estimator_fixed_.push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
+                        sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_mag_window,
+                        q_fore_mag_window);
+  if (!judged) return;
   if (static_cast<double>(state_.handover_agree_ticks) * sample_period_s(params_) < params_.handover_agree_s) return;
 
   // Hand over: the fixed-delta window (filled on the 9d filters) starts from the constraint's axes;

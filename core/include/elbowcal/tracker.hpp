@@ -104,7 +104,8 @@ class BasicElbowTracker {
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
   double quality() const;
-  void update_handover(const PairedSample& sample, bool use_mag, double mag_relative_heading_rad);
+  void update_handover(const PairedSample& sample, bool use_mag, double mag_relative_heading_rad,
+                       const Quat& q_upper_mag_window, const Quat& q_fore_mag_window);
 
   TrackerParams params_;
   OrientationFilter<double> filter_upper_;

@@ -44,12 +44,14 @@ struct TrackerOutput {
   Vec3 pronation_axis_fore = Vec3::UnitX(); ///< unit pronation axis in IMU2 (forearm) frame
   double quality = 0.0;              ///< 0..1, confidence in the axes and the 2-DoF fit
   bool heading_valid = false;        ///< heading_offset_deg is an estimate (every mode once started)
-  /// delta: heading of IMU2's filter frame relative to IMU1's [deg]. 6d: the estimator's delta,
-  /// applied; 9d and auto: the constraint's disagreement with the magnetometers (HeadingMonitor),
-  /// applied only while heading_source is constraint (auto).
+  /// delta: heading of IMU2's filter frame relative to IMU1's [deg]. 6d and auto's start phase:
+  /// the estimator's delta between the 6D filters' frames, applied; 9d and auto after the hand-over:
+  /// the constraint's disagreement with the magnetometers (HeadingMonitor), applied only while
+  /// heading_source is constraint (auto).
   double heading_offset_deg = 0.0;
   double heading_rating = 0.0;       ///< 0..1, observability of delta now (0: held)
-  /// Where R(1<-2)'s heading comes from on this tick: 6d always constraint, 9d always magnetometer.
+  /// Where R(1<-2)'s heading comes from on this tick: 6d always constraint, 9d always magnetometer,
+  /// auto constraint in the start phase and during a disturbance.
   HeadingSource heading_source = HeadingSource::magnetometer;
   HoldReason hold = HoldReason::none;
 };
