@@ -1094,18 +1094,50 @@ class JointAxisEstimator {
     rb = std::max(rb * relax, state_.information_pronation_rad_s);
   }
 
-  // (J^T J)^-1 with the heading row made trivial when it is not estimated.
-  bool covariance_unit(const Mat5& gn, Mat5& inv) const {
+  // H = L L^T for a symmetric 5x5 (lower triangle read), fixed loops: Eigen's LLT took its dynamic,
+  // blocked triangular-solve path for the inverse below (about 5 k instructions per call, twice a
+  // tick). False unless positive definite.
+  static bool cholesky5(const Mat5& h, double (&l)[5][5]) {
+    for (int j = 0; j < 5; ++j) {
+      double d = h(j, j);
+      for (int k = 0; k < j; ++k) d -= l[j][k] * l[j][k];
+      if (!(d > 0.0) || !std::isfinite(d)) return false;
+      l[j][j] = std::sqrt(d);
+      for (int i = j + 1; i < 5; ++i) {
+        double s = h(i, j);
+        for (int k = 0; k < j; ++k) s -= l[i][k] * l[j][k];
+        l[i][j] = s / l[j][j];
+      }
+    }
+    return true;
+  }
+
+  // The diagonal of (J^T J)^-1 (all that the rates and std-devs use), with the heading row made
+  // trivial when it is not estimated: (H^-1)_ii = sum_r (L^-1)_ri^2.
+  bool covariance_unit(const Mat5& gn, Vec5& inv_diagonal) const {
     Mat5 m = gn;
     if (!estimating_heading()) {
       m.row(4).setZero();
       m.col(4).setZero();
       m(4, 4) = 1.0;
     }
-    const Eigen::LLT<Mat5> llt(m);
-    if (llt.info() != Eigen::Success) return false;
-    inv = llt.solve(Mat5::Identity());
-    return inv.allFinite();
+    double l[5][5] = {};
+    if (!cholesky5(m, l)) return false;
+    double l_inv[5][5] = {};
+    for (int i = 0; i < 5; ++i) {
+      l_inv[i][i] = 1.0 / l[i][i];
+      for (int r = i + 1; r < 5; ++r) {
+        double s = 0.0;
+        for (int k = i; k < r; ++k) s -= l[r][k] * l_inv[k][i];
+        l_inv[r][i] = s / l[r][r];
+      }
+    }
+    for (int i = 0; i < 5; ++i) {
+      double s = 0.0;
+      for (int r = i; r < 5; ++r) s += l_inv[r][i] * l_inv[r][i];
+      inv_diagonal[i] = s;
+    }
+    return inv_diagonal.allFinite();
   }
 
   // Axis prior (heading mode, after convergence): cost w_a |a - a_p|^2 + w_b |b - b_p|^2 with the
@@ -1176,22 +1208,23 @@ class JointAxisEstimator {
     state_.information_flexion_rad_s = 0.0;
     state_.information_pronation_rad_s = 0.0;
     state_.information_heading_rad_s = 0.0;
-    Mat5 inv = Mat5::Identity();
+    Vec5 inv = Vec5::Ones();
     const bool ok = covariance_unit(gn, inv);
     if (ok) {
-      const double ta = inv(0, 0) + inv(1, 1);
-      const double tb = inv(2, 2) + inv(3, 3);
+      const double ta = inv[0] + inv[1];
+      const double tb = inv[2] + inv[3];
       if (ta > 0.0) state_.information_flexion_rad_s = std::sqrt(1.0 / (n * ta));
       if (tb > 0.0) state_.information_pronation_rad_s = std::sqrt(1.0 / (n * tb));
     }
     if (estimating_heading()) {
       // Without an active prior gn_prior is gn: no second factorisation. With it only the last
       // diagonal element of the inverse is needed: for H = L L^T, (H^-1)_44 = 1 / L_44^2.
-      double vd = ok ? inv(4, 4) : 0.0;
+      double vd = ok ? inv[4] : 0.0;
       if (state_.prior_active) {
-        const Eigen::LLT<Mat5> llt(gn_prior);
-        const double l44 = llt.matrixLLT()(4, 4);
-        vd = (llt.info() == Eigen::Success && l44 > 0.0 && std::isfinite(l44)) ? 1.0 / (l44 * l44) : 0.0;
+        double l[5][5] = {};
+        const bool factored = cholesky5(gn_prior, l);
+        const double l44 = l[4][4];
+        vd = (factored && l44 > 0.0 && std::isfinite(l44)) ? 1.0 / (l44 * l44) : 0.0;
       }
       if (vd > 0.0 && std::isfinite(vd)) state_.information_heading_rad_s = std::sqrt(1.0 / (n * vd));
     }
@@ -1309,13 +1342,13 @@ class JointAxisEstimator {
     state_.residual_ratio = rms_rate > 0.0 ? state_.rms_residual_rad_s / rms_rate : 1.0;
     if (h.has_system && (stepped == state_.best)) {
       // Formal covariance sigma^2 (J^T J)^-1 with sigma^2 = J / (n - 4).
-      Mat5 inv;
+      Vec5 inv = Vec5::Ones();
       if (covariance_unit(h.gauss_newton, inv)) {
         const double dof = estimating_heading() ? 5.0 : 4.0;
         const double sigma2 = std::max(h.cost, 0.0) / std::max(n - dof, 1.0);
-        const double va = sigma2 * (inv(0, 0) + inv(1, 1));
-        const double vb = sigma2 * (inv(2, 2) + inv(3, 3));
-        const double vd = sigma2 * inv(4, 4);
+        const double va = sigma2 * (inv[0] + inv[1]);
+        const double vb = sigma2 * (inv[2] + inv[3]);
+        const double vd = sigma2 * inv[4];
         if (std::isfinite(va) && std::isfinite(vb) && std::isfinite(vd)) {
           state_.flexion_std_deg = std::sqrt(std::max(va, 0.0)) * kDegPerRad;
           state_.pronation_std_deg = std::sqrt(std::max(vb, 0.0)) * kDegPerRad;
