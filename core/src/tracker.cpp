@@ -105,8 +105,7 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
       heading_monitor_(heading_monitor_params(params)),
       reference_upper_(OrientationFilterParams{}, sample_period_s(params)),
-      reference_fore_(OrientationFilterParams{}, sample_period_s(params)),
-      lever_fore_(params.forearm_lever_arm, sample_period_s(params)) {
+      reference_fore_(OrientationFilterParams{}, sample_period_s(params)) {
   heading_in_effect_ = params_.heading;
   heading_resolved_ = params_.heading != HeadingMode::automatic;
   heading_estimated_ = params_.heading == HeadingMode::imu_6d;
@@ -218,26 +217,17 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
   const bool use_mag =
       heading_in_effect_ != HeadingMode::imu_6d && sample.upper.has_mag && sample.fore.has_mag;
-  // The forearm turns about the elbow at several rad/s; the acceleration of that rotation (its
-  // centripetal part has a mean no low-pass removes) is taken out of the forearm's accelerometer
-  // with the lever arm fitted so far (lever_arm.hpp): the filters' inclination reference.
-  // Fitted against a 6D filter's vertical (auto: the reference filter's), so that auto's start
-  // phase stays exactly 6d.
-  const bool automatic = heading_in_effect_ == HeadingMode::automatic;
-  const OrientationFilter<double>& lever_filter = automatic ? reference_fore_ : filter_fore_;
-  const Vec3 up_fore = lever_filter.orientation().conjugate() * Vec3::UnitZ();
-  const Vec3 acc_fore =
-      lever_fore_.compensate(sample.fore.gyr_rad_s - lever_filter.gyro_bias_rad_s(), sample.fore.acc_m_s2, up_fore);
   if (use_mag) {
     filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.upper.mag);
-    filter_fore_.update(sample.fore.gyr_rad_s, acc_fore, sample.fore.mag);
+    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2, sample.fore.mag);
   } else {
     filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
-    filter_fore_.update(sample.fore.gyr_rad_s, acc_fore);
+    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
   }
+  const bool automatic = heading_in_effect_ == HeadingMode::automatic;
   if (automatic) {
     reference_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
-    reference_fore_.update(sample.fore.gyr_rad_s, acc_fore);
+    reference_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
   }
   // The 9d filters' orientations (6d mode: the only filters), and the ones the window, the zero
   // pose and the angles use: in auto's start phase the 6D reference filters (exactly 6d).

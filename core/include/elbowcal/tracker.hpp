@@ -124,7 +124,6 @@ class BasicElbowTracker {
   HeadingMonitor heading_monitor_;   ///< 9d/auto: constraint vs magnetometer heading
   OrientationFilter<double> reference_upper_;  ///< auto: 6D filter, the start phase's and the monitor's gyro reference
   OrientationFilter<double> reference_fore_;
-  LeverArmCompensator lever_fore_;   ///< the forearm IMU's rotation about the elbow, out of its accelerometer
   bool axes_held_ = false;           ///< auto, field disturbed: estimator paused, output axes frozen
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;
