@@ -50,8 +50,9 @@ def parse_seeds(text):
     return seeds
 
 
-def run_one(build, scenario, seed, workdir):
+def run_one(build, scenario, seed, workdir, extra_replay=()):
     _, sim_opts, replay_opts = SCENARIOS[scenario]
+    replay_opts = replay_opts + list(extra_replay)
     rec = os.path.join(workdir, f"{scenario}-{seed}.csv")
     out = os.path.join(workdir, f"{scenario}-{seed}-out.csv")
     summary = os.path.join(workdir, f"{scenario}-{seed}.json")
@@ -73,6 +74,8 @@ def main():
     ap.add_argument("--seeds", default="1-10", help="e.g. 1-10 or 1,4,7")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated names")
     ap.add_argument("--json", help="also write all summaries to this file")
+    ap.add_argument("--replay-arg", action="append", default=[],
+                    help="extra elbow-replay argument for every run (repeatable), e.g. --replay-arg=--end-startup-at-rest-end")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     everything = {}
@@ -83,7 +86,7 @@ def main():
                 return 2
             rows = []
             for seed in seeds:
-                s = run_one(args.build, scenario, seed, workdir)
+                s = run_one(args.build, scenario, seed, workdir, args.replay_arg)
                 rows.append((seed, s))
             everything[scenario] = {str(seed): s for seed, s in rows}
             print(f"\n### {scenario}: {SCENARIOS[scenario][0]}\n")

@@ -45,6 +45,7 @@ constexpr const char* kUsage =
     "  --json               newline-delimited JSON instead of CSV\n"
     "  --quiet              no summary on stderr (errors are still printed)\n"
     "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
+    "  --end-startup-at-rest-end  filters: end the accelerometer start-up at the end of a rest during it\n"
     "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
 
 /// The --heading option (issue 6): where the relative heading of the two IMUs comes from.
@@ -122,6 +123,7 @@ struct Options {
   bool json = false;
   bool quiet = false;
   std::string summary_json;  ///< empty: none
+  bool end_startup_at_rest_end = false;  ///< OrientationFilterParams::end_startup_at_rest_end
 };
 
 int usage_error(const std::string& message) {
@@ -175,6 +177,8 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.json = true;
     } else if (arg == "--quiet" || arg == "-q") {
       opt.quiet = true;
+    } else if (arg == "--end-startup-at-rest-end") {
+      opt.end_startup_at_rest_end = true;
     } else if (arg == "--summary-json") {
       if (!value(v) || v.empty()) return usage_error("--summary-json needs a file name");
       opt.summary_json = v;
@@ -537,6 +541,7 @@ int Replay::run() {
   const bool heading_set = heading_origin_ != "tracker_default";
   if (heading_set) set_heading(params, heading_);
   heading_label_ = heading_set ? heading_name(heading_) : heading_param_name(params);
+  params.filter.end_startup_at_rest_end = opt_.end_startup_at_rest_end;
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,

@@ -98,14 +98,14 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
 template <int kWindow>
 BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
     : params_(params),
-      filter_upper_(OrientationFilterParams{}, sample_period_s(params)),
-      filter_fore_(OrientationFilterParams{}, sample_period_s(params)),
+      filter_upper_(params.filter, sample_period_s(params)),
+      filter_fore_(params.filter, sample_period_s(params)),
       zero_pose_(zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
       estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
       heading_monitor_(heading_monitor_params(params)),
-      reference_upper_(OrientationFilterParams{}, sample_period_s(params)),
-      reference_fore_(OrientationFilterParams{}, sample_period_s(params)) {
+      reference_upper_(params.filter, sample_period_s(params)),
+      reference_fore_(params.filter, sample_period_s(params)) {
   heading_in_effect_ = params_.heading;
   heading_resolved_ = params_.heading != HeadingMode::automatic;
   heading_estimated_ = params_.heading == HeadingMode::imu_6d;

@@ -38,6 +38,11 @@ struct OrientationFilterParams {
   /// Time constant of the magnetometer heading correction [s]. Default 9.0.
   double tau_mag_s = 9.0;
 
+  /// End the accelerometer start-up (the plain running mean) when a rest ends during it, instead of
+  /// after tau_acc_s. Default false: it removes the 6D double-speed start-up tilt error (see
+  /// update_inertial) but, enabled, moves auto's hand-over into a forearm field disturbance on
+  /// 9d-disturbed seeds 1 and 46 (docs/accuracy.md, not yet handled by the heading monitor).
+  bool end_startup_at_rest_end = false;
   /// Estimate the gyro bias during motion from the inclination correction. Default true.
   bool motion_bias_estimation = true;
   /// Estimate the gyro bias at rest from the low-passed gyro. Default true.
@@ -213,6 +218,7 @@ struct OrientationFilterState {
   filter_detail::V3<T> rot_lp1[2], rot_lp2[2];  ///< rows 0, 1 of R(sensor -> E'), low-passed
   uint32_t acc_samples = 0;      ///< accelerometer samples since reset (saturating)
   uint32_t acc_mean_samples = 0; ///< samples (weight) in the start-up running mean of acc_lp1 (saturating)
+  bool acc_startup_ended = false; ///< a rest ended during the start-up, which ended it (update_inertial)
   filter_detail::V3<T> bias_scaled;  ///< gyro bias times kBiasScale [rad/s]
   /// Bias covariance, scaled by kBiasScale^2, upper triangle: xx, xy, xz, yy, yz, zz [(rad/s)^2].
   T bias_p[6]{};
@@ -451,6 +457,14 @@ class OrientationFilter {
       s.bias_scaled = s.rest_snap_bias[0];
       for (int i = 0; i < 6; ++i) s.bias_p[i] = s.rest_snap_p[0][i];
       bias = {s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+      // A rest that ends during the accelerometer start-up ends the start-up: its plain running
+      // mean (each sample 1/n, one stage) was restarted at the rest's declaration and is the still
+      // pose's vertical; carried into the motion it passes the sensor's acceleration at 1/n, i.e.
+      // its velocity change over the mean's length (a forearm at double speed on a 3 s still pose:
+      // 1.8-3.5 deg of tilt error for 3 s after onset, against 0.2-0.6 deg once the two-stage
+      // low-pass runs). The two stages start from that mean. (acc_samples keeps counting: the
+      // magnetometer's start-up follows it as before.)
+      if (params_.end_startup_at_rest_end && s.acc_samples < k.acc_init_samples) s.acc_startup_ended = true;
     }
 
     // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
@@ -466,7 +480,7 @@ class OrientationFilter {
     // --- Accelerometer in I, low-passed (averaging start-up: gain max(k, 1/n)).
     const V acc_i = rotate(s.q_gyr, acc);
     T k_acc = k.k_acc_stage;
-    const bool acc_startup = s.acc_samples < k.acc_init_samples;
+    const bool acc_startup = s.acc_samples < k.acc_init_samples && !s.acc_startup_ended;
     if (acc_startup && s.resting && !was_resting) {
       // A rest declared during start-up: the mean so far was taken in a frame I that drifted with the gyro
       // bias, which no rest had estimated yet (0.5 deg/s for 1.5 s put 0.1-0.2 deg of tilt into the

@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "elbowcal/heading_monitor.hpp"
+#include "elbowcal/orientation_filter.hpp"
 #include "elbowcal/types.hpp"
 
 namespace elbowcal {
@@ -108,6 +109,8 @@ struct TrackerParams {
   /// auto, start phase: how long they must agree, counted on ticks where delta is rated, before R's
   /// heading is handed to the magnetometers [s], default 5. A rated disagreement restarts the count.
   double handover_agree_s = 5.0;
+  /// The four orientation filters' parameters (default: OrientationFilterParams' defaults).
+  OrientationFilterParams filter{};
   /// auto, start phase: delta rating for a tick to count towards (or against) the agreement [1], default 0.5.
   double handover_min_rating = 0.5;
 };
