@@ -247,6 +247,38 @@ TEST(HeadingAuto, SwitchesToTheConstraintDuringADisturbanceAndBackAfterwards) {
   }
 }
 
+TEST(HeadingAuto, ADisturbanceThatBeginsAtTheHandOverIsCaught) {
+  // The field starts to turn 0.3 s before the hand-over would come: too little for the agreement to
+  // fail, so the hand-over happens inside the onset. The monitor must catch it from the first 9d tick
+  // (armed baseline, the 6d axes trusted until the 9d window re-converges), not 2.5 s later.
+  for (uint64_t seed : {1u, 4u}) {
+    SCOPED_TRACE(seed);
+    sim::SimParams clean;
+    clean.seed = seed;
+    clean.duration_s = 60.0;
+    const AutoRun c = run(clean, HeadingMode::automatic);
+    ASSERT_TRUE(c.summary.magnetometer_handover);
+    sim::SimParams p = disturbed(seed);
+    p.mag_disturbances[0].start_s = c.summary.magnetometer_handover_t_s - 0.3;
+    const AutoRun a = run(p, HeadingMode::automatic);
+    ASSERT_TRUE(a.summary.magnetometer_handover);
+    EXPECT_NEAR(a.summary.magnetometer_handover_t_s, c.summary.magnetometer_handover_t_s, 0.05);
+    double first_constraint_s = -1.0;
+    for (const TrackerOutput& o : a.outputs) {
+      if (o.t_s > a.summary.magnetometer_handover_t_s && o.heading_source == HeadingSource::constraint) {
+        first_constraint_s = o.t_s;
+        break;
+      }
+    }
+    ASSERT_GT(first_constraint_s, 0.0);
+    EXPECT_LT(first_constraint_s, p.mag_disturbances[0].start_s + 2.5);
+    double af = 0.0, ap = 0.0;
+    rmse_from(a, a.summary.motion_onset_t_s + 10.0, af, ap);
+    EXPECT_LT(af, 1.5);
+    EXPECT_LT(ap, 2.0);
+  }
+}
+
 TEST(HeadingAuto, StartsAsSixDimensionalAndHandsOverInACleanField) {
   sim::SimParams p;
   p.seed = 5;

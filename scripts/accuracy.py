@@ -75,7 +75,7 @@ def main():
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated names")
     ap.add_argument("--json", help="also write all summaries to this file")
     ap.add_argument("--replay-arg", action="append", default=[],
-                    help="extra elbow-replay argument for every run (repeatable), e.g. --replay-arg=--end-startup-at-rest-end")
+                    help="extra elbow-replay argument for every run (repeatable), e.g. --replay-arg=--startup-until-timeout")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     everything = {}

@@ -45,7 +45,8 @@ constexpr const char* kUsage =
     "  --json               newline-delimited JSON instead of CSV\n"
     "  --quiet              no summary on stderr (errors are still printed)\n"
     "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
-    "  --end-startup-at-rest-end  filters: end the accelerometer start-up at the end of a rest during it\n"
+    "  --startup-until-timeout  filters: keep the accelerometer start-up for its full 4 s even when a\n"
+    "                       rest ends during it (the behaviour before it ended there; for comparison)\n"
     "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
 
 /// The --heading option (issue 6): where the relative heading of the two IMUs comes from.
@@ -123,7 +124,7 @@ struct Options {
   bool json = false;
   bool quiet = false;
   std::string summary_json;  ///< empty: none
-  bool end_startup_at_rest_end = false;  ///< OrientationFilterParams::end_startup_at_rest_end
+  bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
 };
 
 int usage_error(const std::string& message) {
@@ -177,8 +178,8 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.json = true;
     } else if (arg == "--quiet" || arg == "-q") {
       opt.quiet = true;
-    } else if (arg == "--end-startup-at-rest-end") {
-      opt.end_startup_at_rest_end = true;
+    } else if (arg == "--startup-until-timeout") {
+      opt.startup_until_timeout = true;
     } else if (arg == "--summary-json") {
       if (!value(v) || v.empty()) return usage_error("--summary-json needs a file name");
       opt.summary_json = v;
@@ -541,7 +542,7 @@ int Replay::run() {
   const bool heading_set = heading_origin_ != "tracker_default";
   if (heading_set) set_heading(params, heading_);
   heading_label_ = heading_set ? heading_name(heading_) : heading_param_name(params);
-  params.filter.end_startup_at_rest_end = opt_.end_startup_at_rest_end;
+  if (opt_.startup_until_timeout) params.filter.end_startup_at_rest_end = false;
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,

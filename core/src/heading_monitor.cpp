@@ -71,6 +71,11 @@ void HeadingMonitor::restart_reference() {
   state_.reference_ticks = 0;
 }
 
+void HeadingMonitor::arm_baseline() {
+  state_.baseline_rad = 0.0;
+  state_.baseline_samples = std::max<uint64_t>(state_.baseline_samples, hold_ticks_);
+}
+
 void HeadingMonitor::update(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_rad_s, const Quat& q_upper,
                             const Quat& q_fore, const Vec3& flexion_axis_upper, const Vec3& pronation_axis_fore,
                             bool axes_trusted) {

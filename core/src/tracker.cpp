@@ -316,9 +316,10 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
   if (monitored) {
     // The monitor sees the raw 9d orientations and the estimator's (unsmoothed) axes.
+    if (estimator().converged()) state_.handover_axes_trusted = false;
     heading_monitor_.update(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore,
                             estimator().flexion_axis(), estimator().pronation_axis(),
-                            estimator().has_estimate() && estimator().converged());
+                            estimator().has_estimate() && (estimator().converged() || state_.handover_axes_trusted));
   }
 
   // Relative orientation with the heading offset: R1^T Rz(delta) R2 = Rot(R1^T z, delta) R1^T R2.
@@ -473,6 +474,11 @@ void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, boo
   // Hand over: the fixed-delta window (filled on the 9d filters) starts from the constraint's axes;
   // the zero pose, in the constraint's frame, is the true relative orientation and stays (locked).
   estimator_fixed_.start_from(constraint.flexion_axis(), constraint.pronation_axis());
+  // The monitor watches from the first 9d tick: the axes are the converged 6d ones until the 9d
+  // window re-converges, and the disagreement is 0 by the agreement just seen. (Waiting for both,
+  // about 2.5 s, let a disturbance that began at the hand-over into the window and the reference.)
+  state_.handover_axes_trusted = true;
+  heading_monitor_.arm_baseline();
   state_.zero_heading_known = true;
   start_phase_ = false;
   heading_estimated_ = false;

@@ -102,6 +102,11 @@ class HeadingMonitor {
   /// afresh. The tracker's start phase calls it while the magnetometers disagree with the
   /// constraint, so that the reference is anchored only on a field the constraint has confirmed.
   void restart_reference();
+  /// Arm the switch at once: the baseline counts as established (at 0, refined from here by its
+  /// running mean). The tracker calls it at auto's hand-over, where the constraint has just
+  /// confirmed the magnetometers (disagreement 0), so that a disturbance right after it is caught
+  /// without first waiting switch_back_hold_s for a baseline.
+  void arm_baseline();
 
   void update(const Vec3& gyr_upper_rad_s, const Vec3& gyr_fore_rad_s, const Quat& q_upper, const Quat& q_fore,
               const Vec3& flexion_axis_upper, const Vec3& pronation_axis_fore, bool axes_trusted);

@@ -42,7 +42,7 @@ struct OrientationFilterParams {
   /// after tau_acc_s. Default false: it removes the 6D double-speed start-up tilt error (see
   /// update_inertial) but, enabled, moves auto's hand-over into a forearm field disturbance on
   /// 9d-disturbed seeds 1 and 46 (docs/accuracy.md, not yet handled by the heading monitor).
-  bool end_startup_at_rest_end = false;
+  bool end_startup_at_rest_end = true;
   /// Estimate the gyro bias during motion from the inclination correction. Default true.
   bool motion_bias_estimation = true;
   /// Estimate the gyro bias at rest from the low-passed gyro. Default true.
