@@ -37,7 +37,7 @@ constexpr double kSettledAfterOnset_s = 10.0;
 
 constexpr const char* kUsage =
     "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
-    "                    [--json] [--quiet] [--summary-json FILE]\n"
+    "                    [--json] [--quiet] [--summary-json FILE] [--startup-until-timeout]\n"
     "  INPUT.csv            recording CSV, '-' for stdin\n"
     "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
     "  --side left|right    arm side, selects the pronation sign (default right)\n"

@@ -39,9 +39,9 @@ struct OrientationFilterParams {
   double tau_mag_s = 9.0;
 
   /// End the accelerometer start-up (the plain running mean) when a rest ends during it, instead of
-  /// after tau_acc_s. Default false: it removes the 6D double-speed start-up tilt error (see
-  /// update_inertial) but, enabled, moves auto's hand-over into a forearm field disturbance on
-  /// 9d-disturbed seeds 1 and 46 (docs/accuracy.md, not yet handled by the heading monitor).
+  /// after tau_acc_s. Default true: carried into the motion, the mean passes the sensor's
+  /// acceleration at 1/n (6D double speed: 1.8-3.5 deg of forearm tilt for 3 s after onset; see
+  /// update_inertial, docs/accuracy.md).
   bool end_startup_at_rest_end = true;
   /// Estimate the gyro bias during motion from the inclination correction. Default true.
   bool motion_bias_estimation = true;
