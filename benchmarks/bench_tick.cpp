@@ -57,9 +57,9 @@ TrackerParams tracker_params(Mode mode) {
   return p;
 }
 
-template <int kWindow, bool kSixD = false, Mode kMode = kSixD ? Mode::six_d : Mode::nine_d>
+template <int kWindow, Mode kMode = Mode::nine_d>
 void BM_Tick(benchmark::State& state) {
-  const auto& samples = recording(kSixD);
+  const auto& samples = recording(kMode == Mode::six_d);
   auto tracker = std::make_unique<BasicElbowTracker<kWindow>>(tracker_params(kMode));
   for (std::size_t i = 0; i < kWarmupTicks; ++i) tracker->tick(samples[i]);
   std::size_t i = kWarmupTicks;
@@ -82,7 +82,7 @@ BENCHMARK(BM_Tick<500>);
 BENCHMARK(BM_Tick<1000>);
 template <int kWindow>
 void BM_Tick6D(benchmark::State& state) {
-  BM_Tick<kWindow, true>(state);
+  BM_Tick<kWindow, Mode::six_d>(state);
 }
 BENCHMARK(BM_Tick6D<100>);
 BENCHMARK(BM_Tick6D<250>);
@@ -90,7 +90,7 @@ BENCHMARK(BM_Tick6D<500>);
 BENCHMARK(BM_Tick6D<1000>);
 template <int kWindow>
 void BM_TickStart(benchmark::State& state) {
-  BM_Tick<kWindow, false, Mode::start_phase>(state);
+  BM_Tick<kWindow, Mode::start_phase>(state);
 }
 BENCHMARK(BM_TickStart<500>);
 

@@ -34,13 +34,6 @@ HeadingMonitor::HeadingMonitor(const HeadingMonitorParams& params) : params_(par
 
 void HeadingMonitor::reset() { state_ = HeadingMonitorState{}; }
 
-namespace {
-double wrap_pi(double x) {
-  while (x > kPi) x -= 2.0 * kPi;
-  while (x < -kPi) x += 2.0 * kPi;
-  return x;
-}
-}  // namespace
 
 void HeadingMonitor::update_reference(double h_rad) {
   if (!std::isfinite(h_rad) || std::abs(h_rad) > 100.0) return;

@@ -316,10 +316,14 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   }
   if (monitored) {
     // The monitor sees the raw 9d orientations and the estimator's (unsmoothed) axes.
-    if (estimator().converged()) state_.handover_axes_trusted = false;
+    if (estimator().converged()) state_.handover_trust_ticks = 0;
+    const bool handover_trust = state_.handover_trust_ticks > 0;
+    // Counted only on stepping ticks: while a disturbance pauses the window the 9d estimator cannot
+    // converge, and dropping the trust then would clear the monitor's delta mid-episode.
+    if (handover_trust && !axes_held_) --state_.handover_trust_ticks;
     heading_monitor_.update(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore,
                             estimator().flexion_axis(), estimator().pronation_axis(),
-                            estimator().has_estimate() && (estimator().converged() || state_.handover_axes_trusted));
+                            estimator().has_estimate() && (estimator().converged() || handover_trust));
   }
 
   // Relative orientation with the heading offset: R1^T Rz(delta) R2 = Rot(R1^T z, delta) R1^T R2.
@@ -440,15 +444,12 @@ void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, boo
   // With 9d frames R1m = Rz(h_u) R1, R2m = Rz(h_f) R2 (R1, R2 the 6D reference frames),
   // R1m^T R2m = R1^T Rz(h_f - h_u) R2: the magnetometers agree with the constraint when h = delta.
   const AxisEstimator& constraint = estimator_heading_;
-  const double delta_rad = constraint.heading_offset_rad();
-  double disagreement_rad = mag_relative_heading_rad - delta_rad;
-  while (disagreement_rad > kPi) disagreement_rad -= 2.0 * kPi;
-  while (disagreement_rad < -kPi) disagreement_rad += 2.0 * kPi;
+  const double disagreement_rad = wrap_pi(mag_relative_heading_rad - constraint.heading_offset_rad());
   state_.handover_disagreement_rad = std::isfinite(disagreement_rad) ? disagreement_rad : kPi;
-  const bool judged = use_mag && state_.state == TrackerState::tracking && constraint.converged() &&
-                      std::isfinite(constraint.heading_rating()) &&
+  const bool comparable = use_mag && state_.state == TrackerState::tracking && constraint.converged();
+  const bool judged = comparable && std::isfinite(constraint.heading_rating()) &&
                       constraint.heading_rating() >= params_.handover_min_rating;
-  if (!use_mag || state_.state != TrackerState::tracking || !constraint.converged()) {
+  if (!comparable) {
     // Nothing to compare with yet: the count and the gyro reference start when delta is trusted.
     state_.handover_agree_ticks = 0;
     heading_monitor_.restart_reference();
@@ -475,9 +476,10 @@ void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, boo
   // the zero pose, in the constraint's frame, is the true relative orientation and stays (locked).
   estimator_fixed_.start_from(constraint.flexion_axis(), constraint.pronation_axis());
   // The monitor watches from the first 9d tick: the axes are the converged 6d ones until the 9d
-  // window re-converges, and the disagreement is 0 by the agreement just seen. (Waiting for both,
+  // window re-converges (for at most one window length of steps, should it not), and the
+  // disagreement is 0 by the agreement just seen. (Waiting for both,
   // about 2.5 s, let a disturbance that began at the hand-over into the window and the reference.)
-  state_.handover_axes_trusted = true;
+  state_.handover_trust_ticks = static_cast<uint32_t>(kWindow);
   heading_monitor_.arm_baseline();
   state_.zero_heading_known = true;
   start_phase_ = false;

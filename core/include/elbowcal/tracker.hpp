@@ -68,9 +68,10 @@ struct TrackerInternalState {
   Quat previous_reference_upper = Quat::Identity();  ///< auto: the 6D reference filters' ones
   Quat previous_reference_fore = Quat::Identity();
   uint32_t handover_agree_ticks = 0;  ///< auto start phase: rated ticks of agreement so far
-  /// auto, from the hand-over until the 9d estimator's own convergence: its axes are the converged
-  /// 6d ones, so the monitor may trust them meanwhile.
-  bool handover_axes_trusted = false;
+  /// auto, after the hand-over: ticks left in which the monitor trusts the 9d estimator's axes (the
+  /// converged 6d ones) before its own convergence; kWindow at the hand-over, counted down on
+  /// stepping ticks, 0 once it converges.
+  uint32_t handover_trust_ticks = 0;
   double handover_disagreement_rad = 0.0;  ///< auto start phase: wrap(9d relative heading - delta) [rad]
 };
 

@@ -109,10 +109,10 @@ struct TrackerParams {
   /// auto, start phase: how long they must agree, counted on ticks where delta is rated, before R's
   /// heading is handed to the magnetometers [s], default 5. A rated disagreement restarts the count.
   double handover_agree_s = 5.0;
-  /// The four orientation filters' parameters (default: OrientationFilterParams' defaults).
-  OrientationFilterParams filter{};
   /// auto, start phase: delta rating for a tick to count towards (or against) the agreement [1], default 0.5.
   double handover_min_rating = 0.5;
+  /// The four orientation filters' parameters (default: OrientationFilterParams' defaults).
+  OrientationFilterParams filter{};
 };
 
 }  // namespace elbowcal

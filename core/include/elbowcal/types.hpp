@@ -16,6 +16,15 @@ constexpr double kDegPerRad = 180.0 / kPi;
 constexpr double kRadPerDeg = kPi / 180.0;
 constexpr double kGravity_m_s2 = 9.81;
 
+/// An angle wrapped into [-pi, pi] [rad]. Non-finite input is returned as it is (no endless loop);
+/// a loop, not fmod, so that an angle already in range keeps its bits.
+inline double wrap_pi(double x_rad) {
+  if (!(x_rad > -1e6 && x_rad < 1e6)) return x_rad;
+  while (x_rad > kPi) x_rad -= 2.0 * kPi;
+  while (x_rad < -kPi) x_rad += 2.0 * kPi;
+  return x_rad;
+}
+
 /// One IMU's sample in SI units, in its own sensor frame.
 struct ImuSample {
   Vec3 gyr_rad_s = Vec3::Zero();   ///< angular rate [rad/s]
