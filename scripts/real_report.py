@@ -20,45 +20,13 @@ Python 3 standard library only. Usage and interpretation: docs/real-data.md.
 
 import argparse
 import collections
-import csv
-import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from replay_run import REPO, f, num, replay_exe, run_replay
 DEFAULT_RECORDING = os.path.normpath(os.path.join(REPO, "..", "shared", "data", "arm", "qmt_right_arm.csv"))
-
-
-def run_replay(exe, recording, heading, out_dir):
-    out_csv = os.path.join(out_dir, "replay.csv")
-    summary = os.path.join(out_dir, "summary.json")
-    for p in (out_csv, summary):
-        if os.path.exists(p):
-            sys.exit(f"real_report: {p} exists (elbow-replay never overwrites); choose another --keep dir")
-    cmd = [exe, recording, "-o", out_csv, "--summary-json", summary]
-    if heading:
-        cmd += ["--heading", heading]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        sys.exit(f"real_report: {' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
-    with open(summary) as f:
-        summ = json.load(f)
-    rows = []
-    with open(out_csv, newline="") as f:
-        for r in csv.DictReader(f):
-            rows.append(r)
-    return cmd, proc.stderr, summ, rows
-
-
-def num(s):
-    try:
-        v = float(s)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
 
 
 def axes_of(r):
@@ -126,10 +94,6 @@ def fmt_vec(v, digits=3):
     return "–" if v is None else "(" + ", ".join(f"{x:+.{digits}f}" for x in v) + ")"
 
 
-def f(v, spec=".3f"):
-    return "–" if v is None else format(v, spec)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("recording", nargs="?", default=DEFAULT_RECORDING)
@@ -141,16 +105,15 @@ def main():
     ap.add_argument("--keep", help="write replay.csv and summary.json into this (new) directory")
     args = ap.parse_args()
 
-    exe = os.path.join(args.build, "tools", "elbow-replay")
-    if not os.path.exists(exe):
-        sys.exit(f"real_report: {exe} not found; build it: cmake --build --preset host-release --target elbow-replay")
+    exe = replay_exe(args.build, "real_report")
+    extra = ["--heading", args.heading] if args.heading else []
     if args.keep:
         os.makedirs(args.keep, exist_ok=True)
         out_dir = args.keep
-        cmd, stderr, summ, rows = run_replay(exe, args.recording, args.heading, out_dir)
+        cmd, stderr, summ, rows = run_replay(exe, args.recording, out_dir, extra, "real_report")
     else:
         with tempfile.TemporaryDirectory(prefix="real_report.") as out_dir:
-            cmd, stderr, summ, rows = run_replay(exe, args.recording, args.heading, out_dir)
+            cmd, stderr, summ, rows = run_replay(exe, args.recording, out_dir, extra, "real_report")
 
     rows = [r for r in rows if num(r["t"]) is not None]
     if not rows:
