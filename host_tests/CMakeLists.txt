@@ -53,3 +53,15 @@ foreach(tool elbow-sim elbow-replay elbow-broad elbowd)
     endforeach()
   endif()
 endforeach()
+
+# The real-rig report (scripts/rig_report.py, docs/real-rigs.md) against its committed baseline: fails on a
+# regression of any recording's figures, skips (77) without ../shared/data/rig. It runs the built
+# elbow-replay directly, so host builds only (outputs are bit-identical across targets anyway).
+find_program(ELBOWCAL_PYTHON3 python3)
+if(ELBOWCAL_PYTHON3 AND TARGET elbow-replay AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME rig_report
+           COMMAND "${ELBOWCAL_PYTHON3}" "${CMAKE_SOURCE_DIR}/scripts/rig_report.py" "${ELBOWCAL_SHARED_DATA_DIR}/rig"
+                   --build "${CMAKE_BINARY_DIR}" --check "${CMAKE_SOURCE_DIR}/host_tests/data/rig_baseline.json"
+                   --skip-if-absent)
+  set_tests_properties(rig_report PROPERTIES SKIP_RETURN_CODE 77 LABELS "host;data" TIMEOUT 300)
+endif()

@@ -15,6 +15,7 @@ HOST_PACKAGES=(
   libhdf5-dev            # elbow-broad only (host tool, never the firmware)
   clang-14 libclang-rt-14-dev   # libFuzzer target for the CSV reader
   valgrind               # callgrind instruction counts
+  python3                # scripts/*.py (rig_report test, reports)
 )
 CROSS_ARCHES=(arm64 armhf)
 CROSS_PACKAGES=(qemu-user g++-aarch64-linux-gnu g++-arm-linux-gnueabihf)
