@@ -113,8 +113,8 @@ TEST(Tracker, FindsAxesAndTracksAnglesOnSeveralSeeds) {
     ASSERT_TRUE(r.summary.motion_started);
     ASSERT_TRUE(r.summary.converged);
     EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, 5.0);
-    // Captured after the detector's 1 s hold, inside the rest (then refined until motion).
-    EXPECT_GE(r.summary.zero_pose_t_s, 0.9);
+    // Captured after the detector's 0.5 s hold, inside the rest (then refined until motion).
+    EXPECT_GE(r.summary.zero_pose_t_s, 0.45);
     EXPECT_LT(r.summary.zero_pose_t_s, p.rest_s);
     const TrackerOutput& last = r.outputs.back();
     EXPECT_LT(axis_error_deg(last.flexion_axis_upper, r.true_flexion_axis), 2.0);
@@ -128,6 +128,59 @@ TEST(Tracker, FindsAxesAndTracksAnglesOnSeveralSeeds) {
     EXPECT_LT(flexion_rmse, 2.0);
     EXPECT_LT(pronation_rmse, 3.0);
   }
+}
+
+// A constant gyro bias up to 5 deg/s per axis: the still pose is still found, and its mean gyro
+// seeds the filters' bias, so the angles keep the unbiased accuracy. Fails without the seeding
+// (pronation 9-17 deg RMSE at 2 deg/s) or with a magnitude-based stillness test (no zero pose).
+TEST(Tracker, BiasedGyrosStillGiveAZeroPoseAndAccurateAngles) {
+  for (double bias_dps : {2.0, 5.0}) {
+    for (uint64_t seed : {1u, 2u, 3u}) {
+      SCOPED_TRACE(testing::Message() << "bias " << bias_dps << " deg/s, seed " << seed);
+      sim::SimParams p;
+      p.seed = seed;
+      p.duration_s = 30.0;
+      p.noise.gyro_bias_max_rad_s = bias_dps * kRadPerDeg;
+      const RunResult r = run(p);
+      ASSERT_TRUE(r.summary.zero_pose_taken);
+      EXPECT_LT(r.summary.zero_pose_t_s, p.rest_s);
+      ASSERT_TRUE(r.summary.converged);
+      EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, 5.0);
+      double flexion_rmse = 0.0, pronation_rmse = 0.0;
+      angle_rmse(r, r.summary.motion_onset_t_s + 10.0, flexion_rmse, pronation_rmse);
+      EXPECT_LT(flexion_rmse, 2.0);
+      EXPECT_LT(pronation_rmse, 3.0);
+    }
+  }
+}
+
+// An explicit zero-pose time: no zero before it (so no angles), the zero taken at it, and the
+// angles referenced to the pose there, even though a still pose came earlier.
+TEST(Tracker, ZeroAtTimeTakesTheZeroPoseThere) {
+  sim::SimParams p;
+  p.seed = 14;
+  p.duration_s = 30.0;
+  TrackerParams tp;
+  tp.zero_at_t_s = 2.0;  // inside the 3 s rest
+  const RunResult r = run(p, tp);
+  ASSERT_TRUE(r.summary.zero_pose_taken);
+  EXPECT_GE(r.summary.zero_pose_t_s, 2.0);
+  EXPECT_LT(r.summary.zero_pose_t_s, 2.02);
+  for (std::size_t i = 0; i < r.outputs.size() && r.outputs[i].t_s < 2.0; ++i) {
+    ASSERT_EQ(r.outputs[i].state, TrackerState::zeroing) << r.outputs[i].t_s;
+  }
+  ASSERT_TRUE(r.summary.converged);
+  double flexion_rmse = 0.0, pronation_rmse = 0.0;
+  angle_rmse(r, r.summary.motion_onset_t_s + 10.0, flexion_rmse, pronation_rmse);
+  EXPECT_LT(flexion_rmse, 2.0);
+  EXPECT_LT(pronation_rmse, 3.0);
+
+  // In motion (10 s): that single sample is the zero, so the angles there are 0 (bar smoothing).
+  tp.zero_at_t_s = 10.0;
+  const RunResult moving = run(p, tp);
+  ASSERT_TRUE(moving.summary.zero_pose_taken);
+  EXPECT_GE(moving.summary.zero_pose_t_s, 10.0);
+  EXPECT_LT(moving.summary.zero_pose_t_s, 10.02);
 }
 
 TEST(Tracker, LeftArmPronationIsAnatomical) {

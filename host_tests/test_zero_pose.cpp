@@ -133,6 +133,13 @@ class Feed {
     return test::angle_axis(angle, v / angle).toRotationMatrix();
   }
 
+  void set_bias(const Vec3& upper_rad_s, const Vec3& fore_rad_s) {
+    bias_upper_ = upper_rad_s;
+    bias_fore_ = fore_rad_s;
+  }
+  const Vec3& bias_upper() const { return bias_upper_; }
+  const Vec3& bias_fore() const { return bias_fore_; }
+
   static constexpr double kDt = 0.01;
   Pose pose;
   bool flip_signs = false;
@@ -164,7 +171,14 @@ void expect_zero_matches(const ZeroPose& z, const Pose& pose, double tol_rad = 0
 }
 
 // The detector is big (its ring); keep it off the test's stack.
-std::unique_ptr<ZeroPoseDetector> make_detector(const ZeroPoseParams& p = {}) {
+// Most tests below count samples against a 1 s hold at 100 Hz; the default 0.5 s hold has its own.
+ZeroPoseParams one_second_hold() {
+  ZeroPoseParams p;
+  p.hold_time_s = 1.0;
+  return p;
+}
+
+std::unique_ptr<ZeroPoseDetector> make_detector(const ZeroPoseParams& p = one_second_hold()) {
   return std::make_unique<ZeroPoseDetector>(p);
 }
 
@@ -413,8 +427,9 @@ TEST(ZeroPose, TremorIsStillButDriftAndSpikesAreNot) {
     EXPECT_LE(captured_at, 99 + lag) << "seed " << seed;
     expect_zero_matches(det->zero_pose(), feed.pose);
 
+    // A steady rate beyond the bias allowance (15 deg/s: at least 8.7 deg/s on one axis) is motion.
     auto drifting = make_detector();
-    const Vec3 drift = feed.random_unit() * (4.0 * kRadPerDeg);
+    const Vec3 drift = feed.random_unit() * (15.0 * kRadPerDeg);
     for (int i = 0; i < 300; ++i) {
       const ZeroPoseStatus s = feed_one(*drifting, i, drift);
       if (i >= lag) {
@@ -493,7 +508,7 @@ TEST(ZeroPose, AverageAgreesWithMarkleyEigenvectorAverage) {
 TEST(ZeroPose, RefinementFollowsASettlingFilterUnlessDisabled) {
   for (uint64_t seed = 81; seed <= 86; ++seed) {
     for (bool refine : {true, false}) {
-      ZeroPoseParams p;
+      ZeroPoseParams p = one_second_hold();
       p.refine_while_still = refine;
       auto det = make_detector(p);
       Feed feed(seed);
@@ -564,7 +579,7 @@ TEST(ZeroPose, ParametersAreSanitised) {
   p.gyro_still_threshold_rad_s = 0.0;
   p.acc_deviation_threshold_m_s2 = kNaN;
   auto det = make_detector(p);
-  EXPECT_EQ(det->coefficients().hold_samples, 100U);
+  EXPECT_EQ(det->coefficients().hold_samples, 50U);  // the default 0.5 s at the default 100 Hz
   EXPECT_EQ(det->params().gyro_still_threshold_rad_s, ZeroPoseParams{}.gyro_still_threshold_rad_s);
   EXPECT_EQ(det->params().acc_deviation_threshold_m_s2, ZeroPoseParams{}.acc_deviation_threshold_m_s2);
   EXPECT_EQ(det->coefficients().gyro_average_samples, 25U);
@@ -743,7 +758,101 @@ TEST(ZeroPose, ZeroPoseIsBitIdenticalAcrossPlatforms) {
   int r2 = 0;
   EXPECT_EQ(digest, zero_pose_digest(c2, r2));
   std::printf("zero-pose digest 0x%016llx\n", static_cast<unsigned long long>(digest));
-  EXPECT_EQ(digest, 0xfd51fb0a766298eaULL) << "the arithmetic differs from the reference platform's";
+  EXPECT_EQ(digest, 0x59701273becff74aULL) << "the arithmetic differs from the reference platform's";
+}
+
+TEST(ZeroPose, DefaultHoldIsHalfASecond) {
+  for (uint64_t seed = 201; seed <= 204; ++seed) {
+    auto det = std::make_unique<ZeroPoseDetector>(ZeroPoseParams{});
+    Feed feed(seed);
+    int captured_at = -1;
+    for (int i = 0; i < 100 && captured_at < 0; ++i) {
+      if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
+    }
+    EXPECT_EQ(captured_at, 49) << "seed " << seed;
+    EXPECT_EQ(det->zero_pose().samples, 50U);
+    expect_zero_matches(det->zero_pose(), feed.pose, 0.07 * kRadPerDeg, 0.15 * kRadPerDeg);
+  }
+}
+
+TEST(ZeroPose, BiasedGyrosUpToFiveDegreesPerSecondAreStill) {
+  for (uint64_t seed = 211; seed <= 218; ++seed) {
+    auto det = std::make_unique<ZeroPoseDetector>(ZeroPoseParams{});
+    Feed feed(seed, 5.0 * kRadPerDeg);
+    if (seed == 211) {  // the corner of the allowance, opposite signs on the two IMUs
+      feed.set_bias(Vec3::Constant(5.0 * kRadPerDeg), Vec3::Constant(-5.0 * kRadPerDeg));
+    }
+    int captured_at = -1;
+    for (int i = 0; i < 150; ++i) {
+      const ZeroPoseStatus s = feed.still(*det);
+      ASSERT_EQ(s.check, StillCheck::still) << "seed " << seed << " sample " << i;
+      if (s.event == ZeroPoseEvent::captured) captured_at = i;
+    }
+    EXPECT_EQ(captured_at, 49) << "seed " << seed;
+    expect_zero_matches(det->zero_pose(), feed.pose, 0.07 * kRadPerDeg, 0.15 * kRadPerDeg);
+    // The still run's mean gyro is the bias (0.1 deg/s noise over 125 samples: 0.009 deg/s).
+    EXPECT_LT((det->zero_pose().gyro_bias_upper_rad_s - feed.bias_upper()).norm(), 0.05 * kRadPerDeg);
+    EXPECT_LT((det->zero_pose().gyro_bias_fore_rad_s - feed.bias_fore()).norm(), 0.05 * kRadPerDeg);
+  }
+}
+
+TEST(ZeroPose, BiasBeyondTheAllowanceIsNotStill) {
+  auto det = std::make_unique<ZeroPoseDetector>(ZeroPoseParams{});
+  Feed feed(221);
+  feed.set_bias(Vec3(7.5 * kRadPerDeg, 0.0, 0.0), Vec3::Zero());  // 5 + 2 deg/s is the limit
+  for (int i = 0; i < 200; ++i) EXPECT_EQ(feed.still(*det).check, StillCheck::upper_rotating) << i;
+  EXPECT_FALSE(det->has_zero());
+}
+
+// Both segments turn together about a horizontal axis at a steady 3 deg/s: the gyros read a
+// constant that the gyro test alone would take for a bias, R(1<-2) stays constant; only the
+// accelerometers' tilt shows the motion.
+TEST(ZeroPose, SlowSteadyTiltIsNotStillThoughItLooksLikeABias) {
+  for (uint64_t seed = 231; seed <= 234; ++seed) {
+    auto det = std::make_unique<ZeroPoseDetector>(ZeroPoseParams{});
+    Feed feed(seed, 0.0);
+    const Vec3 axis_earth = Vec3(feed.random_unit().x(), feed.random_unit().y(), 0.0).normalized();
+    const double rate_rad_s = 3.0 * kRadPerDeg;
+    int tilted = 0;
+    for (int i = 0; i < 300; ++i) {
+      const Mat3 turn = test::angle_axis(rate_rad_s * Feed::kDt * i, axis_earth).toRotationMatrix();
+      const Mat3 r1 = turn * feed.pose.r_upper_to_earth;
+      const Mat3 r2 = turn * feed.pose.r_fore_to_earth;
+      const ZeroPoseStatus s =
+          det->update(r1.transpose() * axis_earth * rate_rad_s + feed.noise3(0.1 * kRadPerDeg),
+                      r1.transpose() * Vec3::UnitZ() * kGravity_m_s2 + feed.noise3(0.03),
+                      r2.transpose() * axis_earth * rate_rad_s + feed.noise3(0.1 * kRadPerDeg),
+                      r2.transpose() * Vec3::UnitZ() * kGravity_m_s2 + feed.noise3(0.03),
+                      Quat(r1.transpose() * r2));
+      if (s.check == StillCheck::upper_acc_changing || s.check == StillCheck::fore_acc_changing) ++tilted;
+      ASSERT_NE(s.event, ZeroPoseEvent::captured) << "seed " << seed << " sample " << i;
+    }
+    EXPECT_GT(tilted, 5) << "seed " << seed;
+  }
+}
+
+TEST(ZeroPose, RequestedCaptureTakesTheStillWindowOrTheSingleSample) {
+  ZeroPoseParams p;
+  p.automatic_capture = false;
+  auto det = std::make_unique<ZeroPoseDetector>(p);
+  Feed feed(241);
+  for (int i = 0; i < 200; ++i) ASSERT_EQ(feed.still(*det).event, ZeroPoseEvent::none) << i;
+  EXPECT_FALSE(det->has_zero());
+  det->request_capture();
+  ZeroPoseStatus s = feed.still(*det);
+  EXPECT_EQ(s.event, ZeroPoseEvent::captured);
+  EXPECT_EQ(det->zero_pose().samples, 50U);  // the still window, refined while the rest lasts
+  expect_zero_matches(det->zero_pose(), feed.pose, 0.07 * kRadPerDeg, 0.15 * kRadPerDeg);
+  EXPECT_EQ(feed.still(*det).event, ZeroPoseEvent::refined);
+
+  // In motion: the single sample of the request's tick.
+  feed.move(*det, 50);
+  det->request_capture();
+  s = feed.move(*det, 1);
+  EXPECT_EQ(s.event, ZeroPoseEvent::captured);
+  EXPECT_NE(s.check, StillCheck::still);
+  EXPECT_EQ(det->zero_pose().samples, 1U);
+  EXPECT_EQ(feed.move(*det, 1).event, ZeroPoseEvent::none);
 }
 
 TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {

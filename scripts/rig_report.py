@@ -335,7 +335,7 @@ def main():
                     help="build directory holding tools/elbow-replay (default build/host-release)")
     ap.add_argument("--replay-arg", action="append", default=[],
                     help="extra elbow-replay argument for every recording (repeatable), e.g. --replay-arg=--heading=6d")
-    ap.add_argument("--zero-window", type=float, default=1.0,
+    ap.add_argument("--zero-window", type=float, default=0.5,
                     help="length of the tracker's zero-pose averaging window [s] (ZeroPoseParams::hold_time_s), default 1")
     ap.add_argument("--lag-key", default=LAG_KEYS[0], choices=LAG_KEYS, help=f"which lag, default {LAG_KEYS[0]}")
     ap.add_argument("--rate-threshold", type=float, default=5.0, help="moving: truth rate above [deg/s], default 5")

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <concepts>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <type_traits>
@@ -38,6 +40,7 @@ constexpr double kSettledAfterOnset_s = 10.0;
 constexpr const char* kUsage =
     "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
     "                    [--json] [--quiet] [--summary-json FILE] [--startup-until-timeout]\n"
+    "                    [--zero-at SECONDS]\n"
     "  INPUT.csv            recording CSV, '-' for stdin\n"
     "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
     "  --side left|right    arm side, selects the pronation sign (default right)\n"
@@ -45,6 +48,9 @@ constexpr const char* kUsage =
     "  --json               newline-delimited JSON instead of CSV\n"
     "  --quiet              no summary on stderr (errors are still printed)\n"
     "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
+    "  --zero-at SECONDS    take the zero pose at this time of the recording (for recordings made\n"
+    "                       without the still pose): averaged over what is still around it, else\n"
+    "                       that single sample (default: the first still stretch of 0.5 s)\n"
     "  --startup-until-timeout  filters: keep the accelerometer start-up for its full 4 s even when a\n"
     "                       rest ends during it (the behaviour before it ended there; for comparison)\n"
     "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
@@ -125,6 +131,7 @@ struct Options {
   bool quiet = false;
   std::string summary_json;  ///< empty: none
   bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
+  double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();  ///< --zero-at [s]; NaN: automatic
 };
 
 int usage_error(const std::string& message) {
@@ -178,6 +185,14 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.json = true;
     } else if (arg == "--quiet" || arg == "-q") {
       opt.quiet = true;
+    } else if (arg == "--zero-at") {
+      if (!value(v)) return usage_error("--zero-at needs a time in seconds");
+      char* end = nullptr;
+      const double t = std::strtod(v.c_str(), &end);
+      if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(t)) {
+        return usage_error("--zero-at must be a finite time in seconds, not \"" + v + "\"");
+      }
+      opt.zero_at_t_s = t;
     } else if (arg == "--startup-until-timeout") {
       opt.startup_until_timeout = true;
     } else if (arg == "--summary-json") {
@@ -543,6 +558,7 @@ int Replay::run() {
   if (heading_set) set_heading(params, heading_);
   heading_label_ = heading_set ? heading_name(heading_) : heading_param_name(params);
   if (opt_.startup_until_timeout) params.filter.end_startup_at_rest_end = false;
+  params.zero_at_t_s = opt_.zero_at_t_s;
   tracker_ = std::make_unique<ElbowTracker>(params);
 
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,

@@ -48,6 +48,7 @@ double sample_period_s(const TrackerParams& p) {
 ZeroPoseParams zero_pose_params(const TrackerParams& p) {
   ZeroPoseParams z;
   z.sample_rate_hz = 1.0 / sample_period_s(p);
+  z.automatic_capture = !std::isfinite(p.zero_at_t_s);
   return z;
 }
 
@@ -55,6 +56,13 @@ HeadingMonitorParams heading_monitor_params(const TrackerParams& p) {
   HeadingMonitorParams h = p.heading_monitor;
   h.sample_rate_hz = 1.0 / sample_period_s(p);
   return h;
+}
+
+// The still pose's mean gyro is the filter's bias, unless the filter is resting and estimating it
+// itself (its rest detector needs rest_min_s; the zero pose a shorter rest): without it, the
+// vertical component of a bias stays unobserved in 6D and the relative heading drifts.
+void seed_bias_unless_resting(OrientationFilter<double>& filter, const Vec3& still_mean_gyr_rad_s) {
+  if (!filter.is_resting()) filter.seed_gyro_bias(still_mean_gyr_rad_s);
 }
 
 // Heading of the earth-frame rotation from the 6D filter's frame to the 9D one [rad].
@@ -261,11 +269,21 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   state_.have_previous_orientation = true;
 
   // Zero pose.
+  if (std::isfinite(params_.zero_at_t_s) && !state_.zero_at_requested && sample.t_s >= params_.zero_at_t_s) {
+    zero_pose_.request_capture();
+    state_.zero_at_requested = true;
+  }
   const ZeroPoseStatus zero_status =
       zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
                         sample.fore.acc_m_s2, q_upper_from_fore);
   if (zero_status.event != ZeroPoseEvent::none) {
     const ZeroPose& zero = zero_pose_.zero_pose();
+    seed_bias_unless_resting(filter_upper_, zero.gyro_bias_upper_rad_s);
+    seed_bias_unless_resting(filter_fore_, zero.gyro_bias_fore_rad_s);
+    if (automatic) {
+      seed_bias_unless_resting(reference_upper_, zero.gyro_bias_upper_rad_s);
+      seed_bias_unless_resting(reference_fore_, zero.gyro_bias_fore_rad_s);
+    }
     state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
     state_.zero_upper_from_fore = zero.r_upper_from_fore;
     state_.zero_acc_dir_fore = zero.acc_dir_fore;

@@ -76,12 +76,18 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   params_.rotation_deviation_threshold_rad = positive_or(
       params_.rotation_deviation_threshold_rad, defaults.rotation_deviation_threshold_rad);
   params_.rotation_deviation_threshold_rad = std::min(params_.rotation_deviation_threshold_rad, kPi);
+  if (!(std::isfinite(params_.gyro_bias_allowance_rad_s) && params_.gyro_bias_allowance_rad_s >= 0.0)) {
+    params_.gyro_bias_allowance_rad_s = defaults.gyro_bias_allowance_rad_s;
+  }
+  params_.acc_tilt_threshold_rad = positive_or(params_.acc_tilt_threshold_rad, defaults.acc_tilt_threshold_rad);
+  params_.acc_tilt_threshold_rad = std::min(params_.acc_tilt_threshold_rad, kPi);
 
   coeffs_.hold_samples =
       samples_in(params_.hold_time_s, params_.sample_rate_hz, kZeroPoseMaxHoldSamples);
   coeffs_.gyro_average_samples =
       samples_in(params_.gyro_average_time_s, params_.sample_rate_hz, kZeroPoseMaxGyroAverageSamples);
   coeffs_.gyro_threshold_sq = params_.gyro_still_threshold_rad_s * params_.gyro_still_threshold_rad_s;
+  coeffs_.gyro_bias_limit_rad_s = params_.gyro_bias_allowance_rad_s + params_.gyro_still_threshold_rad_s;
   coeffs_.gyro_spike_threshold_sq =
       params_.gyro_spike_threshold_rad_s * params_.gyro_spike_threshold_rad_s;
   coeffs_.acc_deviation_threshold_sq =
@@ -93,6 +99,7 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   double sin_unused = 0.0;
   portable_sincos(0.5 * params_.rotation_deviation_threshold_rad, sin_unused,
                   coeffs_.rotation_min_abs_dot);  // libm's cos differs across platforms
+  portable_sincos(params_.acc_tilt_threshold_rad, sin_unused, coeffs_.acc_tilt_min_cos);
 }
 
 void ZeroPoseDetector::clear_run() {
@@ -101,6 +108,12 @@ void ZeroPoseDetector::clear_run() {
   state_.q_sum.setZero();
   state_.acc_upper_sum_m_s2.setZero();
   state_.acc_fore_sum_m_s2.setZero();
+  state_.gyr_upper_sum_rad_s.setZero();
+  state_.gyr_fore_sum_rad_s.setZero();
+  state_.run_start_acc_upper_sum_m_s2.setZero();
+  state_.run_start_acc_fore_sum_m_s2.setZero();
+  state_.run_gyr_upper_sum_rad_s.setZero();
+  state_.run_gyr_fore_sum_rad_s.setZero();
   state_.run_samples = 0;
   state_.run_captured = false;
 }
@@ -110,34 +123,47 @@ void ZeroPoseDetector::clear_gyro() {
   state_.gyro_count = 0;
   state_.gyro_upper_sum_rad_s.setZero();
   state_.gyro_fore_sum_rad_s.setZero();
+  state_.short_acc_upper_sum_m_s2.setZero();
+  state_.short_acc_fore_sum_m_s2.setZero();
 }
 
-void ZeroPoseDetector::push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore) {
+void ZeroPoseDetector::push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore, const Vec3& acc_upper,
+                                 const Vec3& acc_fore) {
   if (state_.gyro_count >= coeffs_.gyro_average_samples) {
     const ZeroPoseState::GyroSample& oldest = state_.gyro[state_.gyro_head];
     state_.gyro_upper_sum_rad_s -= oldest.upper_rad_s;
     state_.gyro_fore_sum_rad_s -= oldest.fore_rad_s;
+    state_.short_acc_upper_sum_m_s2 -= oldest.acc_upper_m_s2;
+    state_.short_acc_fore_sum_m_s2 -= oldest.acc_fore_m_s2;
     state_.gyro_head = (state_.gyro_head + 1) % kZeroPoseMaxGyroAverageSamples;
     --state_.gyro_count;
   }
   const uint32_t slot = (state_.gyro_head + state_.gyro_count) % kZeroPoseMaxGyroAverageSamples;
   state_.gyro[slot].upper_rad_s = gyr_upper;
   state_.gyro[slot].fore_rad_s = gyr_fore;
+  state_.gyro[slot].acc_upper_m_s2 = acc_upper;
+  state_.gyro[slot].acc_fore_m_s2 = acc_fore;
   ++state_.gyro_count;
   if (slot == 0) {
     // Once per pass over the ring, re-add the sums from scratch: the running add/subtract error
     // then stays bounded however long the device runs (amortised O(1)).
     state_.gyro_upper_sum_rad_s.setZero();
     state_.gyro_fore_sum_rad_s.setZero();
+    state_.short_acc_upper_sum_m_s2.setZero();
+    state_.short_acc_fore_sum_m_s2.setZero();
     for (uint32_t i = 0; i < state_.gyro_count; ++i) {
       const ZeroPoseState::GyroSample& g =
           state_.gyro[(state_.gyro_head + i) % kZeroPoseMaxGyroAverageSamples];
       state_.gyro_upper_sum_rad_s += g.upper_rad_s;
       state_.gyro_fore_sum_rad_s += g.fore_rad_s;
+      state_.short_acc_upper_sum_m_s2 += g.acc_upper_m_s2;
+      state_.short_acc_fore_sum_m_s2 += g.acc_fore_m_s2;
     }
   } else {
     state_.gyro_upper_sum_rad_s += gyr_upper;
     state_.gyro_fore_sum_rad_s += gyr_fore;
+    state_.short_acc_upper_sum_m_s2 += acc_upper;
+    state_.short_acc_fore_sum_m_s2 += acc_fore;
   }
 }
 
@@ -146,27 +172,44 @@ void ZeroPoseDetector::request_rezero() {
   clear_run();  // the new zero must come from a still period that starts after the request
 }
 
+void ZeroPoseDetector::request_capture() { state_.capture_requested = true; }
+
 void ZeroPoseDetector::reset() {
   clear_run();
   clear_gyro();
   state_.consecutive_bad_samples = 0;
   state_.has_zero = false;
   state_.rezero_pending = false;
+  state_.capture_requested = false;
   state_.sample_index = 0;
   state_.zero = ZeroPose{};
+}
+
+bool ZeroPoseDetector::gyro_changing(const Vec3& gyr, const Vec3& short_sum, const Vec3& window_sum) const {
+  // The bias candidate is the still window's mean gyro, or the short average before a window exists.
+  const Vec3 short_mean = short_sum * (1.0 / static_cast<double>(state_.gyro_count));
+  const Vec3 bias = state_.window_count > 0 ? Vec3(window_sum * (1.0 / static_cast<double>(state_.window_count)))
+                                            : short_mean;
+  const double limit = coeffs_.gyro_bias_limit_rad_s;
+  if (std::fabs(bias(0)) > limit || std::fabs(bias(1)) > limit || std::fabs(bias(2)) > limit) return true;
+  return sq3(gyr - bias) > coeffs_.gyro_spike_threshold_sq || sq3(short_mean - bias) > coeffs_.gyro_threshold_sq;
+}
+
+bool ZeroPoseDetector::acc_tilted(const Vec3& short_sum, const Vec3& run_start_sum) const {
+  // Only once the short average holds nothing but this run's samples.
+  if (state_.run_samples < coeffs_.gyro_average_samples) return false;
+  const double norms = std::sqrt(sq3(short_sum) * sq3(run_start_sum));
+  return !(short_sum.dot(run_start_sum) >= coeffs_.acc_tilt_min_cos * norms);
 }
 
 StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upper,
                                       const Vec3& gyr_fore, const Vec3& acc_fore,
                                       const Eigen::Vector4d& q) const {
-  // The gyro sample is already in the gyro ring (gyro_count >= 1).
-  const double inv_gyro_count = 1.0 / static_cast<double>(state_.gyro_count);
-  if (sq3(gyr_upper) > coeffs_.gyro_spike_threshold_sq ||
-      sq3(state_.gyro_upper_sum_rad_s * inv_gyro_count) > coeffs_.gyro_threshold_sq) {
+  // The sample is already in the short ring (gyro_count >= 1).
+  if (gyro_changing(gyr_upper, state_.gyro_upper_sum_rad_s, state_.gyr_upper_sum_rad_s)) {
     return StillCheck::upper_rotating;
   }
-  if (sq3(gyr_fore) > coeffs_.gyro_spike_threshold_sq ||
-      sq3(state_.gyro_fore_sum_rad_s * inv_gyro_count) > coeffs_.gyro_threshold_sq) {
+  if (gyro_changing(gyr_fore, state_.gyro_fore_sum_rad_s, state_.gyr_fore_sum_rad_s)) {
     return StillCheck::fore_rotating;
   }
   const double acc_upper_sq = sq3(acc_upper);
@@ -179,12 +222,12 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
   }
   if (state_.window_count == 0) return StillCheck::still;
   const double inv_count = 1.0 / static_cast<double>(state_.window_count);
-  if (sq3(acc_upper - state_.acc_upper_sum_m_s2 * inv_count) >
-      coeffs_.acc_deviation_threshold_sq) {
+  if (sq3(acc_upper - state_.acc_upper_sum_m_s2 * inv_count) > coeffs_.acc_deviation_threshold_sq ||
+      acc_tilted(state_.short_acc_upper_sum_m_s2, state_.run_start_acc_upper_sum_m_s2)) {
     return StillCheck::upper_acc_changing;
   }
-  if (sq3(acc_fore - state_.acc_fore_sum_m_s2 * inv_count) >
-      coeffs_.acc_deviation_threshold_sq) {
+  if (sq3(acc_fore - state_.acc_fore_sum_m_s2 * inv_count) > coeffs_.acc_deviation_threshold_sq ||
+      acc_tilted(state_.short_acc_fore_sum_m_s2, state_.run_start_acc_fore_sum_m_s2)) {
     return StillCheck::fore_acc_changing;
   }
   // |q . mean| = cos(angle/2) between the two rotations; the aligned window sum is never near zero.
@@ -196,7 +239,13 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
 }
 
 void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_upper,
-                                  const Vec3& acc_fore) {
+                                  const Vec3& acc_fore, const Vec3& gyr_upper, const Vec3& gyr_fore) {
+  if (state_.run_samples < coeffs_.gyro_average_samples) {
+    state_.run_start_acc_upper_sum_m_s2 += acc_upper;
+    state_.run_start_acc_fore_sum_m_s2 += acc_fore;
+  }
+  state_.run_gyr_upper_sum_rad_s += gyr_upper;
+  state_.run_gyr_fore_sum_rad_s += gyr_fore;
   // q and -q are the same rotation: align to the window before summing, or the mean cancels.
   const Eigen::Vector4d aligned = (state_.window_count > 0 && dot4(q, state_.q_sum) < 0.0) ? -q : q;
   if (state_.window_count >= coeffs_.hold_samples) {
@@ -204,6 +253,8 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
     state_.q_sum -= oldest.q_wxyz;
     state_.acc_upper_sum_m_s2 -= oldest.acc_upper_m_s2;
     state_.acc_fore_sum_m_s2 -= oldest.acc_fore_m_s2;
+    state_.gyr_upper_sum_rad_s -= oldest.gyr_upper_rad_s;
+    state_.gyr_fore_sum_rad_s -= oldest.gyr_fore_rad_s;
     state_.window_head = (state_.window_head + 1) % kZeroPoseMaxHoldSamples;
     --state_.window_count;
   }
@@ -212,23 +263,31 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
   s.q_wxyz = aligned;
   s.acc_upper_m_s2 = acc_upper;
   s.acc_fore_m_s2 = acc_fore;
+  s.gyr_upper_rad_s = gyr_upper;
+  s.gyr_fore_rad_s = gyr_fore;
   ++state_.window_count;
   if (slot == 0) {
     // Bounded rounding however long the run (see push_gyro).
     state_.q_sum.setZero();
     state_.acc_upper_sum_m_s2.setZero();
     state_.acc_fore_sum_m_s2.setZero();
+    state_.gyr_upper_sum_rad_s.setZero();
+    state_.gyr_fore_sum_rad_s.setZero();
     for (uint32_t i = 0; i < state_.window_count; ++i) {
       const ZeroPoseState::StillSample& w =
           state_.window[(state_.window_head + i) % kZeroPoseMaxHoldSamples];
       state_.q_sum += w.q_wxyz;
       state_.acc_upper_sum_m_s2 += w.acc_upper_m_s2;
       state_.acc_fore_sum_m_s2 += w.acc_fore_m_s2;
+      state_.gyr_upper_sum_rad_s += w.gyr_upper_rad_s;
+      state_.gyr_fore_sum_rad_s += w.gyr_fore_rad_s;
     }
   } else {
     state_.q_sum += aligned;
     state_.acc_upper_sum_m_s2 += acc_upper;
     state_.acc_fore_sum_m_s2 += acc_fore;
+    state_.gyr_upper_sum_rad_s += gyr_upper;
+    state_.gyr_fore_sum_rad_s += gyr_fore;
   }
   if (state_.run_samples < std::numeric_limits<uint32_t>::max()) ++state_.run_samples;
 }
@@ -250,6 +309,16 @@ void ZeroPoseDetector::write_zero() {
   if (z.acc_norm_fore_m_s2 > 0.0) z.acc_dir_fore = acc_fore / z.acc_norm_fore_m_s2;
   // |sum q| / n is the mean of cos(angle_i / 2) about the mean; cos(x/2) ~ 1 - x^2/8.
   z.rotation_spread_rad = std::sqrt(std::max(0.0, 8.0 * (1.0 - sum_norm / n)));
+  const uint32_t newest = coeffs_.gyro_average_samples;
+  if (state_.run_samples > newest && state_.run_samples < std::numeric_limits<uint32_t>::max()) {
+    // The short ring holds exactly the run's newest samples here.
+    const double settled = static_cast<double>(state_.run_samples - newest);
+    z.gyro_bias_upper_rad_s = (state_.run_gyr_upper_sum_rad_s - state_.gyro_upper_sum_rad_s) / settled;
+    z.gyro_bias_fore_rad_s = (state_.run_gyr_fore_sum_rad_s - state_.gyro_fore_sum_rad_s) / settled;
+  } else {
+    z.gyro_bias_upper_rad_s = state_.gyr_upper_sum_rad_s / n;
+    z.gyro_bias_fore_rad_s = state_.gyr_fore_sum_rad_s / n;
+  }
   z.samples = state_.window_count;
   z.last_sample_index = state_.sample_index - 1;
 }
@@ -287,39 +356,44 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
   }
   state_.consecutive_bad_samples = 0;
   q /= q_norm;
-  push_gyro(gyr_upper_rad_s, gyr_fore_rad_s);
+  push_gyro(gyr_upper_rad_s, gyr_fore_rad_s, acc_upper_m_s2, acc_fore_m_s2);
 
   const StillCheck check =
       classify(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);
-  switch (check) {
-    case StillCheck::still:
-      break;
-    case StillCheck::upper_acc_changing:
-    case StillCheck::fore_acc_changing:
-    case StillCheck::relative_rotation_changing:
-      // Still by itself but not like the window: a new run starts with this sample.
-      clear_run();
-      break;
-    default:
-      clear_run();
-      return make_status(check, ZeroPoseEvent::none);
+  const bool still_by_itself = check == StillCheck::still || check == StillCheck::upper_acc_changing ||
+                               check == StillCheck::fore_acc_changing ||
+                               check == StillCheck::relative_rotation_changing;
+  // Still by itself but not like the window: a new run starts with this sample. Not still: the run
+  // ends, unless a capture was requested, which then takes this sample alone.
+  if (check != StillCheck::still) clear_run();
+  if (still_by_itself || state_.capture_requested) {
+    push_still(q, acc_upper_m_s2, acc_fore_m_s2, gyr_upper_rad_s, gyr_fore_rad_s);
   }
-  push_still(q, acc_upper_m_s2, acc_fore_m_s2);
+  return make_status(check, capture_or_refine());
+}
 
-  ZeroPoseEvent event = ZeroPoseEvent::none;
-  if (state_.window_count >= coeffs_.hold_samples) {
-    if (!state_.run_captured && (!state_.has_zero || state_.rezero_pending)) {
-      write_zero();
-      state_.has_zero = true;
-      state_.rezero_pending = false;
-      state_.run_captured = true;
-      event = ZeroPoseEvent::captured;
-    } else if (state_.run_captured && params_.refine_while_still) {
-      write_zero();
-      event = ZeroPoseEvent::refined;
-    }
+ZeroPoseEvent ZeroPoseDetector::capture_or_refine() {
+  if (state_.capture_requested) {
+    state_.capture_requested = false;
+    return capture();
   }
-  return make_status(check, event);
+  if (state_.window_count < coeffs_.hold_samples) return ZeroPoseEvent::none;
+  if (!state_.run_captured && params_.automatic_capture && (!state_.has_zero || state_.rezero_pending)) {
+    return capture();
+  }
+  if (state_.run_captured && params_.refine_while_still) {
+    write_zero();
+    return ZeroPoseEvent::refined;
+  }
+  return ZeroPoseEvent::none;
+}
+
+ZeroPoseEvent ZeroPoseDetector::capture() {
+  write_zero();
+  state_.has_zero = true;
+  state_.rezero_pending = false;
+  state_.run_captured = true;
+  return ZeroPoseEvent::captured;
 }
 
 ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3& acc_upper_m_s2,

@@ -65,14 +65,15 @@ struct OrientationFilterParams {
   /// Steady-state standard deviation of the bias estimate during sustained rest [rad/s]; sets the
   /// weight of the low-passed gyro as a bias measurement. Default 0.03 deg/s.
   double bias_sigma_rest_rad_s = 0.03 * kRadPerDeg;
-  /// Bias estimate is clipped to +- this per axis [rad/s]. Default 2 deg/s.
-  double bias_max_rad_s = 2.0 * kRadPerDeg;
+  /// Bias estimate is clipped to +- this per axis [rad/s]. Default 6 deg/s: above the 5 deg/s a
+  /// still pose may carry (ZeroPoseParams::gyro_bias_allowance_rad_s, seed_gyro_bias()).
+  double bias_max_rad_s = 6.0 * kRadPerDeg;
 
   /// Low-pass time constant of the rest detector's gyro and accelerometer signals [s]. Default 0.5.
   double rest_filter_tau_s = 0.5;
   /// Minimum duration of the rest condition before rest is declared [s]. Default 1.5.
   double rest_min_s = 1.5;
-  /// Rest: |low-passed gyro| below this [rad/s]. Default 2 deg/s.
+  /// Rest: |low-passed gyro - bias estimate| below this [rad/s]. Default 2 deg/s.
   double rest_gyr_th_rad_s = 2.0 * kRadPerDeg;
   /// Rest: |acc - low-passed acc| below this [m/s^2]. Default 0.5.
   double rest_acc_th_m_s2 = 0.5;
@@ -372,6 +373,15 @@ class OrientationFilter {
     return Vec3(to_d(state_.bias_scaled.x), to_d(state_.bias_scaled.y), to_d(state_.bias_scaled.z)) /
            kBiasScale;
   }
+  /// Replace the bias estimate by a measured one [rad/s] (the mean gyro over a still pose whose
+  /// rest the detector could not see, the bias being beyond its threshold); clipped to
+  /// bias_max_rad_s. Non-finite input is ignored. The covariance is kept.
+  void seed_gyro_bias(const Vec3& bias_rad_s) {
+    if (!bias_rad_s.allFinite()) return;
+    state_.bias_scaled.x = clip(cst(bias_rad_s.x() * kBiasScale), coeffs_.bias_max_scaled);
+    state_.bias_scaled.y = clip(cst(bias_rad_s.y() * kBiasScale), coeffs_.bias_max_scaled);
+    state_.bias_scaled.z = clip(cst(bias_rad_s.z() * kBiasScale), coeffs_.bias_max_scaled);
+  }
   /// True while the rest condition has held for at least rest_min_s.
   bool is_resting() const { return state_.resting; }
   /// True while the magnetic field differs from the reference and heading corrections are held.
@@ -431,7 +441,10 @@ class OrientationFilter {
       lowpass(s.rest_acc_lp, acc, k.k_rest_lp);
     }
     const V acc_dev{acc.x - s.rest_acc_lp.x, acc.y - s.rest_acc_lp.y, acc.z - s.rest_acc_lp.z};
-    if (dot(s.rest_gyr_lp, s.rest_gyr_lp) < k.rest_gyr_th2 && dot(acc_dev, acc_dev) < k.rest_acc_th2) {
+    // Against the bias estimate, so that a bias seeded from a still pose (seed_gyro_bias) lets the
+    // detector see rests however large the bias.
+    const V gyr_dev{s.rest_gyr_lp.x - bias.x, s.rest_gyr_lp.y - bias.y, s.rest_gyr_lp.z - bias.z};
+    if (dot(gyr_dev, gyr_dev) < k.rest_gyr_th2 && dot(acc_dev, acc_dev) < k.rest_acc_th2) {
       s.rest_samples = inc(s.rest_samples);
     } else {
       s.rest_samples = 0;

@@ -51,6 +51,7 @@ struct TrackerInternalState {
   double pronation_sign = 1.0;       ///< +1 or -1 making b proximal
   double carrying_abs_smoothed_rad = 0.0;
   bool zero_pose_valid = false;
+  bool zero_at_requested = false;  ///< TrackerParams::zero_at_t_s has been reached
   Mat3 zero_upper_from_fore = Mat3::Identity();
   Vec3 zero_acc_dir_fore = Vec3::UnitZ();
   Mat3 zero_raw_upper_from_fore = Mat3::Identity();  ///< R1^T R2 at the zero pose (delta = 0)

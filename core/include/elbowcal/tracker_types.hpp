@@ -3,6 +3,8 @@
 // including the tracker.
 #pragma once
 
+#include <limits>
+
 #include <cstdint>
 
 #include "elbowcal/heading_monitor.hpp"
@@ -75,6 +77,11 @@ struct TrackerParams {
   HeadingMode heading = HeadingMode::automatic;  ///< default auto (see HeadingMode)
   /// auto with magnetometers: the monitor's tuning (its sample_rate_hz is set from sample_rate_hz).
   HeadingMonitorParams heading_monitor{};
+  /// Explicit zero-pose time [s], for recordings made without the still pose: the zero pose is
+  /// taken at the first sample at or after it, from what is still around it (the still window, then
+  /// refined while the rest lasts) or from that single sample. NaN (default): the first still
+  /// stretch of the zero-pose hold time, found by itself.
+  double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
   double flexion_sign_min_mean_deg = 5.0;

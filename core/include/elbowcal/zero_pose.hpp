@@ -3,16 +3,27 @@
 // direction (the tracker signs the pronation axis with the forearm's). See docs/angles.md.
 //
 // Per tick: update() with both IMUs' gyro [rad/s] and accel [m/s^2] and the current R(1<-2).
-// A sample is "still" when, for BOTH IMUs, the gyro averaged over the last gyro_average_time_s is
-// below gyro_still_threshold_rad_s and no single gyro sample exceeds gyro_spike_threshold_rad_s,
-// | |acc| - g | <= acc_norm_tolerance_m_s2, |acc - mean acc of the window| <= acc_deviation_threshold,
+// Stillness is judged from the variation of the signals, not from the gyro's magnitude, so that a
+// constant gyro bias (up to gyro_bias_allowance_rad_s per axis) is still "still". For BOTH IMUs:
+//   - the gyro averaged over the last gyro_average_time_s stays within gyro_still_threshold_rad_s of
+//     the still window's mean gyro (the bias candidate), and that mean is within the bias allowance
+//     plus the threshold on every axis;
+//   - no single gyro sample is more than gyro_spike_threshold_rad_s from the bias candidate;
+//   - | |acc| - g | <= acc_norm_tolerance_m_s2 and |acc - mean acc of the window| <= acc_deviation;
+//   - the averaged accelerometer's direction stays within acc_tilt_threshold_rad of its direction at
+//     the start of the run: a slow steady rotation that the gyro test would take for a bias tilts
+//     the accelerometer (only a turn about the vertical does not, and it leaves R(1<-2) alone when
+//     both segments turn together);
 // and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean. (The short gyro
 // average matters on real arms: physiological tremor makes a standing wearer's upper-arm gyro swing by
-// several deg/s per sample around a near-zero mean.) The window holds the most recent still samples
-// of the current still run (at most hold_samples). When the run reaches hold_samples the zero pose is
+// several deg/s per sample around its mean.) The window holds the most recent still samples of the
+// current still run (at most hold_samples). When the run reaches hold_samples the zero pose is
 // captured (first time, or after request_rezero()); while the same run goes on it is refined to the
 // mean of the latest hold_samples (optional), so a filter that is still settling at the start does not
 // bias the zero. Once the run ends the zero is fixed until the next request_rezero().
+//
+// capture_now() takes the zero pose at once from what is still (the current window) or, when nothing
+// is, from the single current sample: an explicit zero-pose time for recordings made without a rest.
 //
 // Fixed-size state (kMaxHoldSamples ring), no heap, no exceptions, O(1) per tick.
 #pragma once
@@ -31,16 +42,27 @@ constexpr uint32_t kZeroPoseMaxGyroAverageSamples = 64;
 
 struct ZeroPoseParams {
   double sample_rate_hz = 100.0;  ///< tick rate [Hz], default 100
-  double hold_time_s = 1.0;       ///< still time needed for a zero pose [s], default 1.0
-  /// Limit on |mean gyr| over gyro_average_time_s, each IMU [rad/s], default 2 deg/s: above
-  /// MTw-class bias (0.5 deg/s per axis, 0.87 deg/s norm) plus averaged noise, and above the 0.25 s
-  /// mean of a standing wearer's tremor (at most 1.3 deg/s on the shared real arm recording), below
-  /// a slow deliberate motion.
+  /// Still time needed for a zero pose [s], default 0.5: the shortest rest a wearer is asked for
+  /// (real rigs start with 0.7-1.2 s); the average of 50 samples at 100 Hz is far below the
+  /// filters' own tilt error.
+  double hold_time_s = 0.5;
+  /// Limit on |mean gyr over gyro_average_time_s - the window's mean gyr|, each IMU [rad/s],
+  /// default 2 deg/s: above the 0.25 s mean of a standing wearer's tremor (at most 1.3 deg/s on the
+  /// shared real arm recording) and averaged noise, below a deliberate motion's change of rate.
   double gyro_still_threshold_rad_s = 2.0 * kRadPerDeg;
+  /// A constant gyro reading up to this per axis [rad/s] counts as bias, not motion; default
+  /// 5 deg/s (an uncalibrated MEMS gyro's zero-rate level; LSM6DSO: +-1 deg/s typical).
+  double gyro_bias_allowance_rad_s = 5.0 * kRadPerDeg;
+  /// Limit on the angle between the accelerometer averaged over gyro_average_time_s and its
+  /// average over the run's first gyro_average_time_s, each IMU [rad], default 0.5 deg: a steady
+  /// tilting rotation of 2 deg/s or more (0.5 deg per 0.25 s) cannot fill a 0.5 s hold; the noise of
+  /// a 0.25 s mean of 0.03 m/s^2 accelerometer noise is 0.035 deg per axis.
+  double acc_tilt_threshold_rad = 0.5 * kRadPerDeg;
   /// Length of the gyro average [s], default 0.25 (clamped to [1, 64] samples).
   double gyro_average_time_s = 0.25;
-  /// Limit on any single |gyr| sample, each IMU [rad/s], default 20 deg/s: ends a run at the first
-  /// sample of a real motion (tremor on the real recording peaks near 11 deg/s).
+  /// Limit on any single |gyr - the window's mean gyr| sample, each IMU [rad/s], default 20 deg/s:
+  /// ends a run at the first sample of a real motion (tremor on the real recording peaks near
+  /// 11 deg/s).
   double gyro_spike_threshold_rad_s = 20.0 * kRadPerDeg;
   /// Per-sample |acc - window mean acc| limit for each IMU [m/s^2], default 0.5: 12 sigma of
   /// 0.03 m/s^2 per-axis noise (6 sigma at twice that), a 2.9 deg tilt; slower relative drifts are
@@ -52,6 +74,9 @@ struct ZeroPoseParams {
   /// Per-sample angle between R(1<-2) and the window's mean [rad], default 2 deg: catches a relative
   /// orientation that drifts while the gyros read still (orientation filters still converging).
   double rotation_deviation_threshold_rad = 2.0 * kRadPerDeg;
+  /// Capture a zero pose by itself at the first still run of hold_time_s (and after
+  /// request_rezero()). Default true; false leaves the zero to request_capture() alone.
+  bool automatic_capture = true;
   /// NaN/Inf samples are skipped (not counted, not averaged); more than this many in a row
   /// [samples] restart the still run, since the arm may have moved meanwhile. Default 10 (0.1 s).
   uint32_t max_consecutive_bad_samples = 10;
@@ -65,6 +90,8 @@ struct ZeroPoseCoefficients {
   uint32_t hold_samples = 100;            ///< round(hold_time_s * rate), in [1, kMax] [samples]
   uint32_t gyro_average_samples = 25;     ///< round(gyro_average_time_s * rate), in [1, kMax] [samples]
   double gyro_threshold_sq = 0.0;         ///< gyro_still_threshold^2 [(rad/s)^2]
+  double gyro_bias_limit_rad_s = 0.0;     ///< allowance + still threshold, per axis [rad/s]
+  double acc_tilt_min_cos = 0.0;          ///< cos(acc_tilt_threshold) [1]
   double gyro_spike_threshold_sq = 0.0;   ///< gyro_spike_threshold^2 [(rad/s)^2]
   double acc_deviation_threshold_sq = 0.0;  ///< [(m/s^2)^2]
   double acc_norm_min_sq = 0.0;           ///< (g - tolerance)^2, 0 if tolerance >= g [(m/s^2)^2]
@@ -76,19 +103,19 @@ struct ZeroPoseCoefficients {
 enum class StillCheck : uint8_t {
   still = 0,
   bad_sample,                  ///< NaN/Inf input or a zero quaternion: skipped
-  upper_rotating,              ///< IMU1 mean or single |gyr| above its threshold
-  fore_rotating,               ///< IMU2 mean or single |gyr| above its threshold
+  upper_rotating,              ///< IMU1 gyro changing, beyond the bias allowance or a spike
+  fore_rotating,               ///< IMU2 gyro changing, beyond the bias allowance or a spike
   upper_acc_norm,              ///< IMU1 |acc| far from g
   fore_acc_norm,               ///< IMU2 |acc| far from g
-  upper_acc_changing,          ///< IMU1 acc moved away from the window mean (restarts the run)
-  fore_acc_changing,           ///< IMU2 acc moved away from the window mean (restarts the run)
+  upper_acc_changing,          ///< IMU1 acc moved away from the window mean or tilted (restarts the run)
+  fore_acc_changing,           ///< IMU2 acc moved away from the window mean or tilted (restarts the run)
   relative_rotation_changing,  ///< R(1<-2) moved away from the window mean (restarts the run)
 };
 const char* to_string(StillCheck c);
 
 enum class ZeroPoseEvent : uint8_t {
   none = 0,
-  captured,  ///< a new zero pose (first one, or after request_rezero())
+  captured,  ///< a new zero pose (first one, after request_rezero(), or by capture_now())
   refined,   ///< the zero pose was updated by the still run that captured it
 };
 const char* to_string(ZeroPoseEvent e);
@@ -102,6 +129,11 @@ struct ZeroPose {
   double acc_norm_upper_m_s2 = 0.0;    ///< |mean accel| IMU1 [m/s^2]
   double acc_norm_fore_m_s2 = 0.0;     ///< |mean accel| IMU2 [m/s^2]
   double rotation_spread_rad = 0.0;    ///< RMS angle of the window's R(1<-2) about the mean [rad]
+  /// Mean gyr over the still run but its newest gyro_average_time_s (a motion's smooth start can
+  /// pass the still test for a moment), or over the window while the run is shorter: each IMU's
+  /// gyro bias [rad/s].
+  Vec3 gyro_bias_upper_rad_s = Vec3::Zero();
+  Vec3 gyro_bias_fore_rad_s = Vec3::Zero();
   uint32_t samples = 0;                ///< samples averaged
   uint64_t last_sample_index = 0;      ///< index (count of update() calls, from 0) of the newest one
 };
@@ -122,27 +154,42 @@ struct ZeroPoseState {
     Eigen::Vector4d q_wxyz = Eigen::Vector4d(1.0, 0.0, 0.0, 0.0);  ///< sign-aligned R(1<-2)
     Vec3 acc_upper_m_s2 = Vec3::Zero();
     Vec3 acc_fore_m_s2 = Vec3::Zero();
+    Vec3 gyr_upper_rad_s = Vec3::Zero();
+    Vec3 gyr_fore_rad_s = Vec3::Zero();
   };
   struct GyroSample {
     Vec3 upper_rad_s = Vec3::Zero();
     Vec3 fore_rad_s = Vec3::Zero();
+    Vec3 acc_upper_m_s2 = Vec3::Zero();
+    Vec3 acc_fore_m_s2 = Vec3::Zero();
   };
-  std::array<GyroSample, kZeroPoseMaxGyroAverageSamples> gyro{};  ///< ring of the latest good gyros
+  /// Ring of the latest good samples' gyro and accel (the short averages).
+  std::array<GyroSample, kZeroPoseMaxGyroAverageSamples> gyro{};
   uint32_t gyro_head = 0;      ///< index of the oldest gyro sample
   uint32_t gyro_count = 0;     ///< gyro samples in the ring (never reset by a run restart)
   Vec3 gyro_upper_sum_rad_s = Vec3::Zero();  ///< sum of the gyro ring, IMU1
   Vec3 gyro_fore_sum_rad_s = Vec3::Zero();   ///< sum of the gyro ring, IMU2
+  Vec3 short_acc_upper_sum_m_s2 = Vec3::Zero();  ///< sum of the ring's IMU1 accel
+  Vec3 short_acc_fore_sum_m_s2 = Vec3::Zero();   ///< sum of the ring's IMU2 accel
   std::array<StillSample, kZeroPoseMaxHoldSamples> window{};  ///< ring of the run's latest samples
   uint32_t window_head = 0;    ///< index of the oldest sample in the ring
   uint32_t window_count = 0;   ///< samples in the ring
   Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();  ///< sum of the ring's aligned quaternions
   Vec3 acc_upper_sum_m_s2 = Vec3::Zero();           ///< sum of the ring's IMU1 accel
   Vec3 acc_fore_sum_m_s2 = Vec3::Zero();            ///< sum of the ring's IMU2 accel
+  Vec3 gyr_upper_sum_rad_s = Vec3::Zero();          ///< sum of the ring's IMU1 gyro
+  Vec3 gyr_fore_sum_rad_s = Vec3::Zero();           ///< sum of the ring's IMU2 gyro
+  Vec3 run_gyr_upper_sum_rad_s = Vec3::Zero();      ///< sum of the whole run's IMU1 gyro
+  Vec3 run_gyr_fore_sum_rad_s = Vec3::Zero();       ///< sum of the whole run's IMU2 gyro
+  /// Sums of the accel over the run's first gyro_average_samples samples: its start direction.
+  Vec3 run_start_acc_upper_sum_m_s2 = Vec3::Zero();
+  Vec3 run_start_acc_fore_sum_m_s2 = Vec3::Zero();
   uint32_t run_samples = 0;             ///< still samples since the run began
   uint32_t consecutive_bad_samples = 0; ///< NaN/Inf samples in a row
   bool run_captured = false;    ///< the current run produced the current zero (refining allowed)
   bool has_zero = false;
   bool rezero_pending = false;
+  bool capture_requested = false;  ///< request_capture() was called; the next update() captures
   uint64_t sample_index = 0;    ///< update() calls so far
   ZeroPose zero;
 };
@@ -167,6 +214,10 @@ class ZeroPoseDetector {
   /// The next still period that starts after this call becomes the new zero. The old zero stays
   /// available (has_zero()) until then.
   void request_rezero();
+  /// Take the zero pose at the next update(): the mean of the still window with that sample, or
+  /// that sample alone when it is not still. Works whether a zero exists or not; the zero is
+  /// refined while the run it starts goes on.
+  void request_capture();
   /// Forget everything (no zero, no run).
   void reset();
 
@@ -182,10 +233,15 @@ class ZeroPoseDetector {
  private:
   StillCheck classify(const Vec3& gyr_upper, const Vec3& acc_upper, const Vec3& gyr_fore,
                       const Vec3& acc_fore, const Eigen::Vector4d& q) const;
-  void push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore);
+  bool gyro_changing(const Vec3& gyr, const Vec3& short_sum, const Vec3& window_sum) const;
+  bool acc_tilted(const Vec3& short_sum, const Vec3& run_start_sum) const;
+  void push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore, const Vec3& acc_upper, const Vec3& acc_fore);
+  ZeroPoseEvent capture_or_refine();
+  ZeroPoseEvent capture();
   void clear_gyro();
   void clear_run();
-  void push_still(const Eigen::Vector4d& q, const Vec3& acc_upper, const Vec3& acc_fore);
+  void push_still(const Eigen::Vector4d& q, const Vec3& acc_upper, const Vec3& acc_fore,
+                  const Vec3& gyr_upper, const Vec3& gyr_fore);
   void write_zero();
   ZeroPoseStatus make_status(StillCheck check, ZeroPoseEvent event) const;
 
