@@ -178,6 +178,10 @@ TEST_F(ReplayCli, UsageErrorsExitTwo) {
       q(in) + " --frobnicate",
       q(in) + " " + q(in),
       q(in) + " --summary-json",
+      q(in) + " --zero-at",
+      q(in) + " --zero-at soon",
+      q(in) + " --zero-at 1.5s",
+      q(in) + " --zero-at inf",
       q(in) + " -o " + q(dir_ / "same") + " --summary-json " + q(dir_ / "same"),
   };
   for (const std::string& args : bad) {
@@ -389,6 +393,27 @@ TEST_F(ReplayCli, SummaryJsonHasTruthSectionsOnlyWithTruth) {
   EXPECT_NE(r.err.find("axes within 2 deg: "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("angles, tracking rows: "), std::string::npos) << r.err;
   EXPECT_FALSE(mentions_non_finite(tj)) << tj;
+}
+
+// The synthetic recording starts at t = 10 s, still for 2 s, then moves: the automatic zero comes
+// after 0.5 s;
+// --zero-at moves it to the given time, in motion as well; past the end the summary says so.
+TEST_F(ReplayCli, ZeroAtTakesTheZeroPoseAtTheGivenTime) {
+  const fs::path in = file("in.csv", make_recording(600, 5));
+  Result r = run(q(in) + " -o " + q(dir_ / "auto.csv"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("zero pose:        t = 10.490 s\n"), std::string::npos) << r.err;
+  r = run(q(in) + " -o " + q(dir_ / "still.csv") + " --zero-at 11.25");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("zero pose:        t = 11.250 s (--zero-at 11.250 s)"), std::string::npos) << r.err;
+  r = run(q(in) + " -o " + q(dir_ / "moving.csv") + " --zero-at 14");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("zero pose:        t = 14.000 s"), std::string::npos) << r.err;
+  const std::string moving = read_file(dir_ / "moving.csv");
+  EXPECT_NE(moving.find("\n13.99,,,,"), std::string::npos) << "no zero, so no angles, before 14 s";
+  r = run(q(in) + " -o " + q(dir_ / "late.csv") + " --zero-at 70");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("not taken: --zero-at 70.000 s is past the recording's end"), std::string::npos) << r.err;
 }
 
 TEST_F(ReplayCli, SampleRateIsTheMedianTimeDifference) {

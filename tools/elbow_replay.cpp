@@ -634,7 +634,17 @@ void Replay::print_summary() const {
   }
   line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +
        (side_origin_ == "recording" ? " (from the raw log's comment)" : ""));
-  line("  zero pose:        " + (s.zero_pose_taken ? "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" : "not taken"));
+  std::string zero = "  zero pose:        ";
+  if (s.zero_pose_taken) {
+    zero += "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" +
+            (std::isfinite(opt_.zero_at_t_s) ? " (--zero-at " + fmt("%.3f", opt_.zero_at_t_s) + " s)" : "");
+  } else if (std::isfinite(opt_.zero_at_t_s)) {
+    zero += "not taken: --zero-at " + fmt("%.3f", opt_.zero_at_t_s) + " s is past the recording's end";
+  } else {
+    zero += "not taken: no still stretch of 0.5 s (both IMUs); no angles without it. Give the time of a "
+            "pose to zero on with --zero-at SECONDS";
+  }
+  line(zero);
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
   std::string conv = "  axes converged:   ";
   if (s.converged) {
