@@ -51,32 +51,17 @@ ZeroPoseParams zero_pose_params(const TrackerParams& p) {
   return z;
 }
 
-HeadingMonitorParams heading_monitor_params(const TrackerParams& p) {
-  HeadingMonitorParams h = p.heading_monitor;
-  h.sample_rate_hz = 1.0 / sample_period_s(p);
+RelativeHeadingParams relative_heading_params(const TrackerParams& p, int window_samples) {
+  RelativeHeadingParams h;
+  h.sample_rate_hz = p.sample_rate_hz;
+  h.mode = p.heading;
+  h.filter = p.filter;
+  h.monitor = p.heading_monitor;
+  h.handover_agree_deg = p.handover_agree_deg;
+  h.handover_agree_s = p.handover_agree_s;
+  h.handover_min_rating = p.handover_min_rating;
+  h.handover_trust_ticks = static_cast<uint32_t>(window_samples);
   return h;
-}
-
-// Heading of the earth-frame rotation from the 6D filter's frame to the 9D one [rad].
-double heading_between(const Quat& q_9d, const Quat& q_6d) {
-  const Quat d = q_9d * q_6d.conjugate();
-  return 2.0 * portable_atan2(d.z(), d.w());
-}
-
-// The geodesic midpoint of two unit quaternions: their normalised sum (sign-matched), exact, no trig.
-Quat midpoint(const Quat& from, const Quat& to) {
-  const double sign = from.dot(to) < 0.0 ? -1.0 : 1.0;
-  const Quat sum(sign * from.w() + to.w(), sign * from.x() + to.x(), sign * from.y() + to.y(),
-                 sign * from.z() + to.z());
-  const double n = sum.norm();
-  return n > 1e-9 ? Quat(sum.coeffs() / n) : to;
-}
-
-// q with its earth frame turned by delta about the vertical: Rz(delta) R.
-Quat turned_about_vertical(const Quat& q, double delta_rad) {
-  double sin_half = 0.0, cos_half = 1.0;
-  portable_sincos(0.5 * delta_rad, sin_half, cos_half);
-  return (Quat(cos_half, 0.0, 0.0, sin_half) * q).normalized();
 }
 
 JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mode) {
@@ -98,17 +83,10 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
 template <int kWindow>
 BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
     : params_(params),
-      filter_upper_(params.filter, sample_period_s(params)),
-      filter_fore_(params.filter, sample_period_s(params)),
+      heading_(relative_heading_params(params, kWindow)),
       zero_pose_(zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
-      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
-      heading_monitor_(heading_monitor_params(params)),
-      reference_upper_(params.filter, sample_period_s(params)),
-      reference_fore_(params.filter, sample_period_s(params)) {
-  heading_in_effect_ = params_.heading;
-  heading_resolved_ = params_.heading != HeadingMode::automatic;
-  heading_estimated_ = params_.heading == HeadingMode::imu_6d;
+      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)) {
   const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
   carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
   axis_alpha_ = params_.axis_smoothing_s > 0.0
@@ -133,7 +111,7 @@ void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec
   state_.flexion_reference = a;
   state_.pronation_reference = b;
   state_.have_axis_reference = true;
-  if (state_.state == TrackerState::tracking && axes_held_ && state_.smoothing_started) {
+  if (state_.state == TrackerState::tracking && heading_.window_paused() && state_.smoothing_started) {
     // auto, field disturbed: the estimator is paused; the output axes stay where they were.
     a = state_.flexion_smoothed;
     b = state_.pronation_smoothed;
@@ -192,78 +170,81 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   TrackerOutput out;
   out.t_s = std::isfinite(sample.t_s) ? sample.t_s : 0.0;
   out.state = state_.state;
-  out.heading_source = heading_estimated_ ? HeadingSource::constraint : HeadingSource::magnetometer;
-
   if (!std::isfinite(sample.t_s) || !is_finite(sample.upper) || !is_finite(sample.fore)) {
-    // Skipped whole: neither the filters nor the window see it.
-    ++summary_.skipped_samples;
-    out.hold = HoldReason::bad_sample;
-    out.axes_valid = estimator().has_estimate() && state_.have_axis_reference;
-    if (out.axes_valid) {
-      out.flexion_axis_upper = state_.flexion_sign * state_.flexion_reference;
-      out.pronation_axis_fore = state_.pronation_sign * state_.pronation_reference;
-    }
-    return out;
+    return skip_bad_sample(out);
   }
 
-  if (!heading_resolved_) {
-    // auto: a recording without magnetometers estimates delta (6d). One with them starts as 6d too
-    // (on the reference filters) and hands R's heading to the 9d filters once they agree with it.
-    const bool has_mag = sample.upper.has_mag && sample.fore.has_mag;
-    heading_in_effect_ = has_mag ? HeadingMode::automatic : HeadingMode::imu_6d;
-    heading_estimated_ = true;
-    start_phase_ = has_mag;
-    heading_resolved_ = true;
-  }
-  const bool use_mag =
-      heading_in_effect_ != HeadingMode::imu_6d && sample.upper.has_mag && sample.fore.has_mag;
-  if (use_mag) {
-    filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.upper.mag);
-    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2, sample.fore.mag);
-  } else {
-    filter_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
-    filter_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
-  }
-  const bool automatic = heading_in_effect_ == HeadingMode::automatic;
-  if (automatic) {
-    reference_upper_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2);
-    reference_fore_.update(sample.fore.gyr_rad_s, sample.fore.acc_m_s2);
-  }
-  // The 9d filters' orientations (6d mode: the only filters), and the ones the window, the zero
-  // pose and the angles use: in auto's start phase the 6D reference filters (exactly 6d).
-  const Quat q_upper_mag = filter_upper_.orientation();
-  const Quat q_fore_mag = filter_fore_.orientation();
-  const OrientationFilter<double>& used_upper = start_phase_ ? reference_upper_ : filter_upper_;
-  const OrientationFilter<double>& used_fore = start_phase_ ? reference_fore_ : filter_fore_;
-  const Quat q_upper = used_upper.orientation();
-  const Quat q_fore = used_fore.orientation();
-  const Quat q_upper_from_fore = (q_upper.conjugate() * q_fore).normalized();  // delta = 0
-  // The orientations that belong with this tick's gyro samples: each filter applies its sample as
-  // the constant rate of the step from the previous orientation to this one, so the sample's instant
-  // is the step's midpoint. Pairing it with the step's end put the relative orientation half a
-  // sample (|w| dt / 2, ~1 deg at the forearm's peak rate) ahead of the rates: a residual that the
-  // heading offset and the flexion axis absorbed together (docs/axis-estimator.md).
-  const bool have_previous = state_.have_previous_orientation;
-  const Quat q_upper_mag_window = have_previous ? midpoint(state_.previous_upper, q_upper_mag) : q_upper_mag;
-  const Quat q_fore_mag_window = have_previous ? midpoint(state_.previous_fore, q_fore_mag) : q_fore_mag;
-  Quat q_upper_window = q_upper_mag_window;
-  Quat q_fore_window = q_fore_mag_window;
-  if (start_phase_) {
-    q_upper_window = have_previous ? midpoint(state_.previous_reference_upper, q_upper) : q_upper;
-    q_fore_window = have_previous ? midpoint(state_.previous_reference_fore, q_fore) : q_fore;
-  }
-  state_.previous_upper = q_upper_mag;
-  state_.previous_fore = q_fore_mag;
-  if (automatic) {
-    state_.previous_reference_upper = reference_upper_.orientation();
-    state_.previous_reference_fore = reference_fore_.orientation();
-  }
-  state_.have_previous_orientation = true;
+  // Filters and what the window sees: the relative heading's choice of filters and heading.
+  heading_.update(sample);
+  // Window and axis step (paused while the constraint holds the heading in auto).
+  out.hold = step_axis_window();
+  // R(1<-2) with its heading, from the window's delta (6d) or the monitor (9d, auto).
+  const AxisFit fit = axis_fit();
+  const RelativeOrientation relative = heading_.relative_orientation(sample, fit);
+  out.heading_valid = relative.heading_valid;
+  out.heading_offset_deg = relative.heading_offset_deg;
+  out.heading_rating = relative.heading_rating;
+  out.heading_source = relative.source;
+  if (!relative.heading_estimated) summary_.heading_source_switches = heading_.monitor().state().switches;
+  if (out.heading_source == HeadingSource::constraint) ++summary_.constraint_heading_ticks;
+  // Zero pose: the detector, then delta applied to it.
+  update_zero_pose(sample, relative);
+  // Axes and angles.
+  update_output_axes(out);
+  ElbowAngles angles;
+  const bool angles_ok = decompose_angles(relative, out, angles);
+  // State and quality.
+  update_state(sample.t_s, out, angles);
+  write_angles(angles_ok, angles, out);
+  // auto's start phase: the magnetometers' agreement with the constraint, and the hand-over.
+  hand_over_heading(sample.t_s, fit);
+  return out;
+}
 
-  // Zero pose.
+template <int kWindow>
+TrackerOutput BasicElbowTracker<kWindow>::skip_bad_sample(TrackerOutput out) {
+  // Skipped whole: neither the filters nor the window see it.
+  ++summary_.skipped_samples;
+  out.heading_source = heading_.source_for_skipped_sample();
+  out.hold = HoldReason::bad_sample;
+  out.axes_valid = axis_estimator().has_estimate() && state_.have_axis_reference;
+  if (out.axes_valid) {
+    out.flexion_axis_upper = state_.flexion_sign * state_.flexion_reference;
+    out.pronation_axis_fore = state_.pronation_sign * state_.pronation_reference;
+  }
+  return out;
+}
+
+template <int kWindow>
+HoldReason BasicElbowTracker<kWindow>::step_axis_window() {
+  // While the constraint supplies the heading, the axes were converged on clean data and stay.
+  if (heading_.window_paused()) return HoldReason::field_disturbed;
+  const WindowSample& w = heading_.window_sample();
+  stepping_window().push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
+  const AxisStepReport step = stepping_window().step();
+  return step.updated ? HoldReason::none : step.hold;
+}
+
+template <int kWindow>
+AxisFit BasicElbowTracker<kWindow>::axis_fit() const {
+  const AxisEstimator& estimator = axis_estimator();
+  AxisFit fit;
+  fit.has_estimate = estimator.has_estimate();
+  fit.converged = estimator.converged();
+  fit.flexion_axis_upper = estimator.flexion_axis();
+  fit.pronation_axis_fore = estimator.pronation_axis();
+  if (estimator.params().heading_mode == AxisHeadingMode::estimated) {
+    fit.heading_offset_rad = estimator.heading_offset_rad();
+    fit.heading_rating = estimator.heading_rating();
+  }
+  return fit;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_zero_pose(const PairedSample& sample, const RelativeOrientation& relative) {
   const ZeroPoseStatus zero_status =
       zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
-                        sample.fore.acc_m_s2, q_upper_from_fore);
+                        sample.fore.acc_m_s2, heading_.upper_from_fore_unturned());
   if (zero_status.event != ZeroPoseEvent::none) {
     const ZeroPose& zero = zero_pose_.zero_pose();
     state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
@@ -283,128 +264,74 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     summary_.motion_started = true;
     summary_.motion_onset_t_s = sample.t_s;
   }
+  if (state_.zero_pose_valid && !state_.zero_heading_known) apply_heading_to_zero_pose(sample.t_s, relative);
+}
 
-  // auto with magnetometers: while the monitor hands the heading to the constraint, the window and
-  // the angles see the forearm's frame turned by the constraint's delta (R1^T Rz(delta) R2).
-  const bool monitored = !heading_estimated_;
-  const bool constraint_heading = monitored && automatic && heading_monitor_.source() == HeadingSource::constraint;
-  const Quat q_fore_applied =
-      constraint_heading ? turned_about_vertical(q_fore, heading_monitor_.applied_delta_rad()) : q_fore;
-
-  // One optimisation step on the window. While the constraint supplies the heading, the axes were
-  // converged on clean data and stay: the window pauses, because stepping the axes on samples
-  // corrected by the monitor's delta (itself fitted with these axes) lets both drift together
-  // along the direction the joint leaves poorly observed.
-  axes_held_ = constraint_heading;
-  if (axes_held_) {
-    out.hold = HoldReason::field_disturbed;
-  } else {
-    // The rates the filters integrated: the gyro less each filter's bias estimate, so that the
-    // window's rates and orientations agree. A raw bias of 0.5 deg/s per axis (0.015 rad/s) is as
-    // large a residual as a degree of axis error causes at half speed (~1 rad/s).
-    // (constraint_heading is false here: q_fore_applied is q_fore.)
-    estimator().push(sample.upper.gyr_rad_s - used_upper.gyro_bias_rad_s(),
-                     sample.fore.gyr_rad_s - used_fore.gyro_bias_rad_s(), q_upper_window, q_fore_window);
-    const AxisStepReport step = estimator().step();
-    out.hold = step.updated ? HoldReason::none : step.hold;
-  }
-  double mag_relative_heading_rad = 0.0;  // h: the 9d frames' relative heading against the 6D ones
-  if (automatic) {
-    mag_relative_heading_rad = heading_between(q_fore_mag, reference_fore_.orientation()) -
-                               heading_between(q_upper_mag, reference_upper_.orientation());
-    heading_monitor_.update_reference(mag_relative_heading_rad);
-  }
-  if (monitored) {
-    // The monitor sees the raw 9d orientations and the estimator's (unsmoothed) axes.
-    if (estimator().converged()) state_.handover_trust_ticks = 0;
-    const bool handover_trust = state_.handover_trust_ticks > 0;
-    // Counted only on stepping ticks: while a disturbance pauses the window the 9d estimator cannot
-    // converge, and dropping the trust then would clear the monitor's delta mid-episode.
-    if (handover_trust && !axes_held_) --state_.handover_trust_ticks;
-    heading_monitor_.update(sample.upper.gyr_rad_s, sample.fore.gyr_rad_s, q_upper, q_fore,
-                            estimator().flexion_axis(), estimator().pronation_axis(),
-                            estimator().has_estimate() && (estimator().converged() || handover_trust));
-  }
-
-  // Relative orientation with the heading offset: R1^T Rz(delta) R2 = Rot(R1^T z, delta) R1^T R2.
-  const bool heading_estimated = heading_estimated_;
-  const double delta_rad = heading_estimated ? estimator().heading_offset_rad() : 0.0;
-  Mat3 r_upper_from_fore = q_upper_from_fore.toRotationMatrix();
-  if (heading_estimated && std::isfinite(delta_rad)) {
-    double sin_half = 0.0, cos_half = 1.0;
-    portable_sincos(0.5 * delta_rad, sin_half, cos_half);
-    const Quat rz(cos_half, 0.0, 0.0, sin_half);
-    r_upper_from_fore = (q_upper.conjugate() * rz * q_fore).normalized().toRotationMatrix();
-    out.heading_valid = true;
-    out.heading_offset_deg = delta_rad * kDegPerRad;
-    out.heading_rating = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
-    out.heading_source = HeadingSource::constraint;
-  } else if (monitored) {
-    if (constraint_heading) {
-      r_upper_from_fore = (q_upper.conjugate() * q_fore_applied).normalized().toRotationMatrix();
-    }
-    out.heading_valid = estimator().has_estimate();
-    out.heading_offset_deg = heading_monitor_.disagreement_rad() * kDegPerRad;
-    out.heading_rating = clamp01(heading_monitor_.rating());
-    out.heading_source = constraint_heading ? HeadingSource::constraint : HeadingSource::magnetometer;
-    summary_.heading_source_switches = heading_monitor_.state().switches;
-  }
-  if (out.heading_source == HeadingSource::constraint) ++summary_.constraint_heading_ticks;
+template <int kWindow>
+void BasicElbowTracker<kWindow>::apply_heading_to_zero_pose(double t_s, const RelativeOrientation& relative) {
   // The zero pose was averaged with delta = 0; apply delta about the zero pose's vertical once
   // delta is known (at convergence; the filters' bias estimation keeps its drift small meanwhile).
   // Until then it follows the current delta, so the flexion-sign statistics see consistent angles;
   // from convergence to the lock it takes the rating-weighted circular mean of the window estimate
   // since convergence, so that one weakly observable stretch at the lock cannot set the zero.
-  if (state_.zero_pose_valid && !state_.zero_heading_known) {
-    double zero_delta_rad = delta_rad;
-    if (heading_estimated && summary_.converged) {
-      const double weight = std::isfinite(estimator().heading_rating()) ? clamp01(estimator().heading_rating()) : 0.0;
-      const double window_rad = estimator().heading_window_rad();
-      if (weight > 0.0 && std::isfinite(window_rad)) {
-        double sin_w = 0.0, cos_w = 1.0;
-        portable_sincos(window_rad, sin_w, cos_w);
-        state_.zero_heading_cos_sum += weight * cos_w;
-        state_.zero_heading_sin_sum += weight * sin_w;
-      }
-      if (state_.zero_heading_cos_sum != 0.0 || state_.zero_heading_sin_sum != 0.0) {
-        zero_delta_rad = std::atan2(state_.zero_heading_sin_sum, state_.zero_heading_cos_sum);
-      }
+  const bool heading_estimated = relative.heading_estimated;
+  double zero_delta_rad = relative.delta_rad;
+  if (heading_estimated && summary_.converged) {
+    const AxisEstimator& estimator = axis_estimator();
+    const double weight = std::isfinite(estimator.heading_rating()) ? clamp01(estimator.heading_rating()) : 0.0;
+    const double window_rad = estimator.heading_window_rad();
+    if (weight > 0.0 && std::isfinite(window_rad)) {
+      double sin_w = 0.0, cos_w = 1.0;
+      portable_sincos(window_rad, sin_w, cos_w);
+      state_.zero_heading_cos_sum += weight * cos_w;
+      state_.zero_heading_sin_sum += weight * sin_w;
     }
-    state_.zero_upper_from_fore =
-        heading_estimated && std::isfinite(zero_delta_rad)
-            ? Mat3(rotation_about(state_.zero_acc_dir_upper, zero_delta_rad) * state_.zero_raw_upper_from_fore)
-            : state_.zero_raw_upper_from_fore;
-    state_.zero_heading_known =
-        !heading_estimated ||
-        (summary_.converged && sample.t_s - summary_.converged_t_s >= params_.heading_zero_lock_s);
-  }
-
-  if (estimator().has_estimate()) {
-    update_signs(estimator().flexion_axis(), estimator().pronation_axis(), out.flexion_axis_upper,
-                 out.pronation_axis_fore);
-    out.axes_valid = true;
-  }
-
-  ElbowAngles angles;
-  bool angles_ok = false;
-  if (out.axes_valid && state_.zero_pose_valid &&
-      decomposer_.set_axes(state_.zero_upper_from_fore, out.flexion_axis_upper, out.pronation_axis_fore)) {
-    angles_ok = decomposer_.decompose(r_upper_from_fore, angles);
-  }
-  if (angles_ok) {
-    state_.carrying_abs_smoothed_rad +=
-        carrying_alpha_ * (std::abs(angles.carrying_rad) - state_.carrying_abs_smoothed_rad);
-    const bool heading_trusted =
-        !heading_estimated || estimator().heading_rating() >= params_.flexion_sign_min_heading_rating;
-    const bool axes_trusted = std::max(estimator().flexion_axis_std_deg(), estimator().pronation_axis_std_deg()) <
-                              params_.quality_axis_std_zero_deg;
-    if (!state_.flexion_sign_locked && summary_.motion_started && heading_trusted && axes_trusted) {
-      state_.flexion_sum_rad += angles.flexion_rad;
-      ++state_.flexion_count;
+    if (state_.zero_heading_cos_sum != 0.0 || state_.zero_heading_sin_sum != 0.0) {
+      zero_delta_rad = std::atan2(state_.zero_heading_sin_sum, state_.zero_heading_cos_sum);
     }
   }
+  state_.zero_upper_from_fore =
+      heading_estimated && std::isfinite(zero_delta_rad)
+          ? Mat3(rotation_about(state_.zero_acc_dir_upper, zero_delta_rad) * state_.zero_raw_upper_from_fore)
+          : state_.zero_raw_upper_from_fore;
+  state_.zero_heading_known =
+      !heading_estimated || (summary_.converged && t_s - summary_.converged_t_s >= params_.heading_zero_lock_s);
+}
 
-  if (state_.state == TrackerState::calibrating && estimator().converged() && state_.zero_pose_valid &&
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_output_axes(TrackerOutput& out) {
+  const AxisEstimator& estimator = axis_estimator();
+  if (!estimator.has_estimate()) return;
+  update_signs(estimator.flexion_axis(), estimator.pronation_axis(), out.flexion_axis_upper, out.pronation_axis_fore);
+  out.axes_valid = true;
+}
+
+template <int kWindow>
+bool BasicElbowTracker<kWindow>::decompose_angles(const RelativeOrientation& relative, const TrackerOutput& out,
+                                                  ElbowAngles& angles) {
+  if (!out.axes_valid || !state_.zero_pose_valid ||
+      !decomposer_.set_axes(state_.zero_upper_from_fore, out.flexion_axis_upper, out.pronation_axis_fore) ||
+      !decomposer_.decompose(relative.upper_from_fore, angles)) {
+    return false;
+  }
+  state_.carrying_abs_smoothed_rad +=
+      carrying_alpha_ * (std::abs(angles.carrying_rad) - state_.carrying_abs_smoothed_rad);
+  // Flexion-sign statistics: only while the axes and, when estimated, delta are trustworthy.
+  const AxisEstimator& estimator = axis_estimator();
+  const bool heading_trusted =
+      !relative.heading_estimated || estimator.heading_rating() >= params_.flexion_sign_min_heading_rating;
+  const bool axes_trusted = std::max(estimator.flexion_axis_std_deg(), estimator.pronation_axis_std_deg()) <
+                            params_.quality_axis_std_zero_deg;
+  if (!state_.flexion_sign_locked && summary_.motion_started && heading_trusted && axes_trusted) {
+    state_.flexion_sum_rad += angles.flexion_rad;
+    ++state_.flexion_count;
+  }
+  return true;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_state(double t_s, TrackerOutput& out, ElbowAngles& angles) {
+  if (state_.state == TrackerState::calibrating && axis_estimator().converged() && state_.zero_pose_valid &&
       state_.flexion_count >= params_.flexion_sign_min_samples) {
     // Lock the anatomical signs: flexion towards the larger (mean) excursion since the zero pose.
     const double mean_flexion_rad =
@@ -422,70 +349,35 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
     state_.pronation_sign_locked = true;
     state_.state = TrackerState::tracking;
     summary_.converged = true;
-    summary_.converged_t_s = sample.t_s;
+    summary_.converged_t_s = t_s;
   }
-
   out.state = state_.state;
   out.quality = out.axes_valid ? quality() : 0.0;
-  if (state_.state == TrackerState::tracking && angles_ok) {
-    out.angles_valid = true;
-    out.flexion_deg = angles.flexion_rad * kDegPerRad;
-    out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angles.pronation_rad * kDegPerRad;
-    out.carrying_deg = angles.carrying_rad * kDegPerRad;
-  }
-  if (start_phase_) update_handover(sample, use_mag, mag_relative_heading_rad, q_upper_mag_window, q_fore_mag_window);
-  return out;
 }
 
 template <int kWindow>
-void BasicElbowTracker<kWindow>::update_handover(const PairedSample& sample, bool use_mag,
-                                                 double mag_relative_heading_rad, const Quat& q_upper_mag_window,
-                                                 const Quat& q_fore_mag_window) {
-  // With 9d frames R1m = Rz(h_u) R1, R2m = Rz(h_f) R2 (R1, R2 the 6D reference frames),
-  // R1m^T R2m = R1^T Rz(h_f - h_u) R2: the magnetometers agree with the constraint when h = delta.
-  const AxisEstimator& constraint = estimator_heading_;
-  const double disagreement_rad = wrap_pi(mag_relative_heading_rad - constraint.heading_offset_rad());
-  state_.handover_disagreement_rad = std::isfinite(disagreement_rad) ? disagreement_rad : kPi;
-  const bool comparable = use_mag && state_.state == TrackerState::tracking && constraint.converged();
-  const bool judged = comparable && std::isfinite(constraint.heading_rating()) &&
-                      constraint.heading_rating() >= params_.handover_min_rating;
-  if (!comparable) {
-    // Nothing to compare with yet: the count and the gyro reference start when delta is trusted.
-    state_.handover_agree_ticks = 0;
-    heading_monitor_.restart_reference();
-    return;
-  }
-  if (judged && std::abs(state_.handover_disagreement_rad) * kDegPerRad >= params_.handover_agree_deg) {
-    // Disagreement (a disturbed field, a 9d filter still converging): start over, and anchor the
-    // monitor's gyro reference only on a field the constraint has confirmed.
-    state_.handover_agree_ticks = 0;
-    heading_monitor_.restart_reference();
-    return;
-  }
-  if (judged) ++state_.handover_agree_ticks;  // unjudged (delta held: rest, weak excitation): the count holds
-  if (state_.handover_agree_ticks == 0) return;
-  // While they agree, the 9d filters' window fills (no step), so that at the hand-over it holds the
-  // samples of the confirmed field (handover_agree_s = M / rate: all of them at M = 500).
-  estimator_fixed_.push(sample.upper.gyr_rad_s - filter_upper_.gyro_bias_rad_s(),
-                        sample.fore.gyr_rad_s - filter_fore_.gyro_bias_rad_s(), q_upper_mag_window,
-                        q_fore_mag_window);
-  if (!judged) return;
-  if (static_cast<double>(state_.handover_agree_ticks) * sample_period_s(params_) < params_.handover_agree_s) return;
+void BasicElbowTracker<kWindow>::write_angles(bool angles_ok, const ElbowAngles& angles, TrackerOutput& out) {
+  if (state_.state != TrackerState::tracking || !angles_ok) return;
+  out.angles_valid = true;
+  out.flexion_deg = angles.flexion_rad * kDegPerRad;
+  out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angles.pronation_rad * kDegPerRad;
+  out.carrying_deg = angles.carrying_rad * kDegPerRad;
+}
 
-  // Hand over: the fixed-delta window (filled on the 9d filters) starts from the constraint's axes;
-  // the zero pose, in the constraint's frame, is the true relative orientation and stays (locked).
-  estimator_fixed_.start_from(constraint.flexion_axis(), constraint.pronation_axis());
-  // The monitor watches from the first 9d tick: the axes are the converged 6d ones until the 9d
-  // window re-converges (for at most one window length of steps, should it not), and the
-  // disagreement is 0 by the agreement just seen. (Waiting for both,
-  // about 2.5 s, let a disturbance that began at the hand-over into the window and the reference.)
-  state_.handover_trust_ticks = static_cast<uint32_t>(kWindow);
-  heading_monitor_.arm_baseline();
+template <int kWindow>
+void BasicElbowTracker<kWindow>::hand_over_heading(double t_s, const AxisFit& fit) {
+  const HandoverStep step = heading_.update_handover(t_s, state_.state == TrackerState::tracking, fit);
+  if (step.fill_magnetometer_window) {
+    const WindowSample& w = heading_.magnetometer_window_sample();
+    estimator_fixed_.push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
+  }
+  if (!step.handed_over) return;
+  // The fixed-delta window (filled on the 9D filters) starts from the constraint's axes; the zero
+  // pose, in the constraint's frame, is the true relative orientation and stays (locked).
+  estimator_fixed_.start_from(estimator_heading_.flexion_axis(), estimator_heading_.pronation_axis());
   state_.zero_heading_known = true;
-  start_phase_ = false;
-  heading_estimated_ = false;
   summary_.magnetometer_handover = true;
-  summary_.magnetometer_handover_t_s = sample.t_s;
+  summary_.magnetometer_handover_t_s = t_s;
 }
 
 template class BasicElbowTracker<100>;

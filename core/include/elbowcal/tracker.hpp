@@ -1,7 +1,10 @@
 // ElbowTracker: the one object the firmware and the host tools drive. One paired sample per tick in,
-// angles + axes + state + quality out. Owns one orientation filter per IMU, the joint-axis
-// estimator, the zero-pose detector and the angle decomposition. No heap after construction, no
-// exceptions, no I/O. Sign conventions: docs/angles.md; the state machine: docs/tracker.md.
+// angles + axes + state + quality out. Each tick is one pipeline: the filters and the relative
+// heading (RelativeHeading: which filters, which heading, docs/heading.md) -> the axis window and
+// its step -> the zero pose -> the angles -> the state and the quality. Owns the RelativeHeading,
+// the two axis windows (delta fixed, delta estimated), the zero-pose detector and the angle
+// decomposition. No heap after construction, no exceptions, no I/O. Sign conventions:
+// docs/angles.md; the state machine: docs/tracker.md.
 #pragma once
 
 #include <cstdint>
@@ -10,6 +13,7 @@
 #include "elbowcal/heading_monitor.hpp"
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "elbowcal/orientation_filter.hpp"
+#include "elbowcal/relative_heading.hpp"
 #include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
 #include "elbowcal/zero_pose.hpp"
@@ -62,17 +66,6 @@ struct TrackerInternalState {
   double smoothing_weight = 0.0;  ///< 1 - (1 - alpha)^k after k smoothing steps (bias correction)
   Vec3 flexion_smoothed = Vec3::UnitX();    ///< continuity-signed, low-passed estimator axis (IMU1)
   Vec3 pronation_smoothed = Vec3::UnitX();  ///< continuity-signed, low-passed estimator axis (IMU2)
-  bool have_previous_orientation = false;  ///< the filters' orientations of the last valid tick exist
-  Quat previous_upper = Quat::Identity();  ///< filter orientations of the last valid tick
-  Quat previous_fore = Quat::Identity();
-  Quat previous_reference_upper = Quat::Identity();  ///< auto: the 6D reference filters' ones
-  Quat previous_reference_fore = Quat::Identity();
-  uint32_t handover_agree_ticks = 0;  ///< auto start phase: rated ticks of agreement so far
-  /// auto, after the hand-over: ticks left in which the monitor trusts the 9d estimator's axes (the
-  /// converged 6d ones) before its own convergence; kWindow at the hand-over, counted down on
-  /// stepping ticks, 0 once it converges.
-  uint32_t handover_trust_ticks = 0;
-  double handover_disagreement_rad = 0.0;  ///< auto start phase: wrap(9d relative heading - delta) [rad]
 };
 
 /// The tracker for an axis window of kWindow samples. Instantiated (core/src/tracker.cpp) for
@@ -89,46 +82,48 @@ class BasicElbowTracker {
   void request_rezero();
   const TrackerSummary& summary() const { return summary_; }
   const TrackerParams& params() const { return params_; }
-  /// The estimator in use: delta fixed (9d) or estimated (6d), chosen at the first sample in auto.
-  const AxisEstimator& axis_estimator() const { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
+  /// The window in use: delta fixed (9d) or estimated (6d), chosen by the relative heading.
+  const AxisEstimator& axis_estimator() const {
+    return heading_.heading_estimated() ? estimator_heading_ : estimator_fixed_;
+  }
   /// The heading mode in effect (auto resolved at the first valid sample).
-  HeadingMode heading_in_effect() const { return heading_in_effect_; }
+  HeadingMode heading_in_effect() const { return heading_.in_effect(); }
   /// auto with magnetometers: still in the start phase (6d on the reference filters, before the
   /// hand-over to the magnetometers).
-  bool in_start_phase() const { return start_phase_; }
+  bool in_start_phase() const { return heading_.in_start_phase(); }
   /// auto start phase: the 9d filters' relative heading minus the constraint's delta [rad].
-  double handover_disagreement_rad() const { return state_.handover_disagreement_rad; }
-  const OrientationFilter<double>& filter_upper() const { return filter_upper_; }
-  const OrientationFilter<double>& filter_fore() const { return filter_fore_; }
+  double handover_disagreement_rad() const { return heading_.state().handover_disagreement_rad; }
+  const OrientationFilter<double>& filter_upper() const { return heading_.filter_upper(); }
+  const OrientationFilter<double>& filter_fore() const { return heading_.filter_fore(); }
   const ZeroPoseDetector& zero_pose_detector() const { return zero_pose_; }
   /// 9d and auto: the constraint's check of the magnetometers' relative heading.
-  const HeadingMonitor& heading_monitor() const { return heading_monitor_; }
+  const HeadingMonitor& heading_monitor() const { return heading_.monitor(); }
+  const RelativeHeading& relative_heading() const { return heading_; }
 
  private:
+  /// The window that steps: the one the relative heading chose (axis_estimator(), mutable).
+  AxisEstimator& stepping_window() { return heading_.heading_estimated() ? estimator_heading_ : estimator_fixed_; }
+  // The pipeline's stages, in the tick's order.
+  TrackerOutput skip_bad_sample(TrackerOutput out);
+  HoldReason step_axis_window();
+  AxisFit axis_fit() const;
+  void update_zero_pose(const PairedSample& sample, const RelativeOrientation& relative);
+  void apply_heading_to_zero_pose(double t_s, const RelativeOrientation& relative);
+  void update_output_axes(TrackerOutput& out);
+  bool decompose_angles(const RelativeOrientation& relative, const TrackerOutput& out, ElbowAngles& angles);
+  void update_state(double t_s, TrackerOutput& out, ElbowAngles& angles);
+  void write_angles(bool angles_ok, const ElbowAngles& angles, TrackerOutput& out);
+  void hand_over_heading(double t_s, const AxisFit& fit);
+  // Helpers.
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
   double quality() const;
-  void update_handover(const PairedSample& sample, bool use_mag, double mag_relative_heading_rad,
-                       const Quat& q_upper_mag_window, const Quat& q_fore_mag_window);
 
   TrackerParams params_;
-  OrientationFilter<double> filter_upper_;
-  OrientationFilter<double> filter_fore_;
+  RelativeHeading heading_;          ///< the filters and R(1<-2)'s heading (6d, 9d, auto)
   ZeroPoseDetector zero_pose_;
   AxisEstimator estimator_fixed_;    ///< delta = 0 (trust the magnetometers)
   AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
-  bool heading_estimated_ = false;   ///< which of the two steps
-  bool heading_resolved_ = false;    ///< auto mode has seen its first valid sample
-  /// auto with magnetometers, before the hand-over: the window, the zero pose and the angles use the
-  /// 6D reference filters with the constraint's delta (exactly 6d), while the 9d filters run and
-  /// fill estimator_fixed_'s window (push only) for the hand-over.
-  bool start_phase_ = false;
-  HeadingMode heading_in_effect_ = HeadingMode::mag_9d;
-  AxisEstimator& estimator() { return heading_estimated_ ? estimator_heading_ : estimator_fixed_; }
-  HeadingMonitor heading_monitor_;   ///< 9d/auto: constraint vs magnetometer heading
-  OrientationFilter<double> reference_upper_;  ///< auto: 6D filter, the start phase's and the monitor's gyro reference
-  OrientationFilter<double> reference_fore_;
-  bool axes_held_ = false;           ///< auto, field disturbed: estimator paused, output axes frozen
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;
   TrackerSummary summary_;
