@@ -3,6 +3,7 @@
 
 #include "elbowcal/zero_pose.hpp"
 #include "test_portable_inputs.hpp"
+#include "counting_operator_new.hpp"
 
 #include <gtest/gtest.h>
 
@@ -13,19 +14,6 @@
 #include <limits>
 #include <new>
 #include <random>
-
-// Counting global operator new: proves decompose() does not allocate.
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-// noinline: GCC must not pair the inlined malloc/free and warn about a mismatch.
-__attribute__((noinline)) void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
-__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace elbowcal {
 namespace {
@@ -630,12 +618,11 @@ TEST(ElbowAngles, DecomposeDoesNotAllocate) {
   for (Mat3& m : rs) m = rng.rotation();
   ElbowAngles e;
   double sum = 0.0;
-  const long before = g_allocations.load();
+  const test::AllocationCounter allocations;  // decompose() must not allocate
   for (int i = 0; i < 10000; ++i) {
     if (dec.decompose(rs[i % 64], e)) sum += e.flexion_rad;
   }
-  const long after = g_allocations.load();
-  EXPECT_EQ(after, before);
+  EXPECT_EQ(allocations.count(), 0u);
   EXPECT_TRUE(std::isfinite(sum));
 }
 

@@ -9,36 +9,7 @@
 
 #include "elbowcal/firmware/board.hpp"
 #include "elbowcal/firmware/daemon.hpp"
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<uint64_t> g_allocations{0};
-// Out of line so GCC does not pair the free() with the new-expression it inlined
-// (-Wmismatched-new-delete false positive at -O2).
-__attribute__((noinline)) void release(void* p) noexcept { std::free(p); }
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void* operator new(std::size_t size, std::align_val_t align) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t a = static_cast<std::size_t>(align);
-  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size, std::align_val_t align) { return operator new(size, align); }
-void operator delete(void* p) noexcept { release(p); }
-void operator delete[](void* p) noexcept { release(p); }
-void operator delete(void* p, std::size_t) noexcept { release(p); }
-void operator delete[](void* p, std::size_t) noexcept { release(p); }
-void operator delete(void* p, std::align_val_t) noexcept { release(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { release(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { release(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { release(p); }
+#include "counting_operator_new.hpp"
 
 namespace {
 
@@ -85,12 +56,11 @@ struct Rig {
 };
 
 TEST(FirmwareTickAlloc, CountingOperatorNewSeesAllocationsAtAll) {
-  g_allocations = 0;
-  g_counting = true;
+  const elbowcal::test::AllocationCounter allocations;
   auto* p = new int(3);
-  g_counting = false;
+  const uint64_t counted = allocations.count();
   delete p;
-  EXPECT_EQ(g_allocations.load(), 1u);  // the counter works, so a zero below means something
+  EXPECT_EQ(counted, 1u);  // the counter works, so a zero below means something
 }
 
 TEST(FirmwareTickAlloc, NoAllocationOverThousandsOfTicks) {
@@ -100,11 +70,10 @@ TEST(FirmwareTickAlloc, NoAllocationOverThousandsOfTicks) {
       ASSERT_TRUE(rig.ok);
       uint64_t k = 0;
       for (; k < 500; ++k) rig.run_tick(k);  // warm-up: the zero pose, the first motion
-      g_allocations = 0;
-      g_counting = true;
+      const elbowcal::test::AllocationCounter allocations;
       for (; k < 3000; ++k) rig.run_tick(k);  // 25 s: rest, zeroing, motion, calibration
-      g_counting = false;
-      EXPECT_EQ(g_allocations.load(), 0u) << "seed " << seed << " mag " << mag;
+      const uint64_t counted = allocations.count();
+      EXPECT_EQ(counted, 0u) << "seed " << seed << " mag " << mag;
       EXPECT_GT(rig.records, 2900u);
       EXPECT_EQ(rig.status.acq_dropped.load(), 0u);
     }

@@ -14,23 +14,9 @@
 #include <new>
 
 #include "elbowcal/joint_axis_estimator.hpp"
+#include "counting_operator_new.hpp"
 #include "test_joint_axis_estimator_synth.hpp"
 #include "test_portable_inputs.hpp"
-
-// Counting global allocator: the no-heap test checks that push()+step() never allocate.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -512,7 +498,7 @@ void expect_no_heap(AxisHeadingMode heading = AxisHeadingMode::fixed) {
   JointAxisEstimatorParams params;
   params.heading_mode = heading;
   auto est = std::make_unique<JointAxisEstimator<kM>>(params);
-  const long before = g_allocations.load();
+  const test::AllocationCounter allocations;  // push() + step() must not allocate
   Eigen::internal::set_is_malloc_allowed(false);
   for (const auto& s : samples) {
     est->push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
@@ -522,7 +508,7 @@ void expect_no_heap(AxisHeadingMode heading = AxisHeadingMode::fixed) {
   est->push(samples[0].gyr_upper_rad_s, samples[0].gyr_fore_rad_s, samples[0].q_upper, samples[0].q_fore);
   est->step();
   Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(g_allocations.load() - before, 0) << "M = " << kM;
+  EXPECT_EQ(allocations.count(), 0u) << "M = " << kM;
   EXPECT_TRUE(est->flexion_axis().allFinite());
 }
 

@@ -13,19 +13,8 @@
 #include <string>
 
 #include "elbowcal/recording/output_csv.hpp"
+#include "counting_operator_new.hpp"
 #include "test_portable_inputs.hpp"
-
-// Counts heap allocations, to show that formatting a row does not allocate.
-namespace {
-std::size_t g_allocations = 0;
-}  // namespace
-void* operator new(std::size_t size) {
-  ++g_allocations;
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -235,7 +224,7 @@ TEST(OutputCsv, FormattingDoesNotAllocate) {
   OutputCsvWriter json(nullptr, OutputFormat::json_lines);
   OutputRecord r = tracking_record();
   std::size_t bytes = 0;
-  const std::size_t before = g_allocations;
+  const elbowcal::test::AllocationCounter allocations;  // formatting a row must not allocate
   for (int i = 0; i < 1000; ++i) {
     // Worst-case widths: huge and tiny values, every field present.
     r.tracker.t_s = i % 2 ? 1.7976931348623157e308 : 4.9406564584124654e-324;
@@ -251,7 +240,7 @@ TEST(OutputCsv, FormattingDoesNotAllocate) {
     r.tracker.hold = HoldReason::degenerate_axes;
     bytes += csv.format(r).size() + json.format(r).size();
   }
-  EXPECT_EQ(g_allocations, before);
+  EXPECT_EQ(allocations.count(), 0u);
   EXPECT_GT(bytes, 0u);
 }
 

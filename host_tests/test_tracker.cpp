@@ -12,19 +12,7 @@
 
 #include "elbowcal/sim/arm_simulator.hpp"
 #include "elbowcal/tracker.hpp"
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-// Counting global allocator: the no-heap test reads g_allocations around the ticks.
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "counting_operator_new.hpp"
 
 namespace elbowcal {
 namespace {
@@ -334,12 +322,11 @@ TEST(Tracker, TickDoesNotAllocate) {
   while (simulator.next(s)) samples.push_back(s.imu);
   auto tracker = std::make_unique<ElbowTracker>();
   samples[700].upper.gyr_rad_s.x() = std::numeric_limits<double>::quiet_NaN();
-  const long before = g_allocations.load();
+  const test::AllocationCounter allocations;
   for (const auto& sample : samples) tracker->tick(sample);
   tracker->request_rezero();
   for (int k = 0; k < 100; ++k) tracker->tick(samples.back());
-  const long after = g_allocations.load();
-  EXPECT_EQ(after - before, 0) << "heap allocations on the tick path";
+  EXPECT_EQ(allocations.count(), 0u) << "heap allocations on the tick path";
   EXPECT_TRUE(tracker->summary().converged);  // the ticks did real work
   EXPECT_TRUE(tracker->summary().magnetometer_handover);  // auto's start phase and its hand-over too
 }

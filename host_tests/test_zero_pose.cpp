@@ -4,6 +4,7 @@
 
 #include "elbowcal/orientation_filter.hpp"
 #include "test_portable_inputs.hpp"
+#include "counting_operator_new.hpp"
 
 #include <gtest/gtest.h>
 
@@ -21,19 +22,6 @@
 #include <memory>
 #include <new>
 #include <random>
-
-// Counting global operator new: proves update() does not allocate.
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-// noinline: GCC must not pair the inlined malloc/free and warn about a mismatch.
-__attribute__((noinline)) void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
-__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace elbowcal {
 namespace {
@@ -750,13 +738,12 @@ TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {
   auto det = make_detector();
   Feed feed(101);
   feed.still(*det);
-  const long before = g_allocations.load();
+  const test::AllocationCounter allocations;  // update() must not allocate
   for (int round = 0; round < 5; ++round) {
     for (int i = 0; i < 700; ++i) feed.still(*det);  // wraps the ring several times
     feed.move(*det, 30);
   }
-  const long after = g_allocations.load();
-  EXPECT_EQ(after, before);
+  EXPECT_EQ(allocations.count(), 0u);
   EXPECT_TRUE(det->has_zero());
   det->reset();
   EXPECT_FALSE(det->has_zero());
