@@ -14,6 +14,8 @@ endif()
 message(STATUS "elbowcal_hal: libgpiod ${GPIOD_VERSION}, API v${ELBOWCAL_GPIOD_API}")
 target_sources(elbowcal_hal PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/gpiod/gpiod_v${ELBOWCAL_GPIOD_API}.cpp")
 target_compile_definitions(elbowcal_hal PRIVATE ELBOWCAL_GPIOD_API=${ELBOWCAL_GPIOD_API})
+# For host_tests/test_hal_linux_devices.cpp, which checks that the library built is this API.
+set(ELBOWCAL_GPIOD_API ${ELBOWCAL_GPIOD_API} PARENT_SCOPE)
 target_link_libraries(elbowcal_hal PRIVATE PkgConfig::GPIOD)
 
 # Without libgpiod 2.x the v2 source is never compiled; this target at least syntax-checks it with

@@ -44,6 +44,11 @@ foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
                        PROPERTIES LABELS "host" TIMEOUT 600)
 endforeach()
 
+# The libgpiod API the hal was built against (hal/CMakeLists.txt), for HalGpio.ApiVersionMatchesTheBuild.
+if(TARGET test_hal_linux_devices AND DEFINED ELBOWCAL_GPIOD_API)
+  target_compile_definitions(test_hal_linux_devices PRIVATE ELBOWCAL_GPIOD_API=${ELBOWCAL_GPIOD_API})
+endif()
+
 # CLI tests run the built tools: build them with any test target.
 foreach(tool elbow-sim elbow-replay elbow-broad elbowd)
   if(TARGET ${tool})

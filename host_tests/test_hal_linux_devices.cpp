@@ -119,9 +119,13 @@ TEST(HalSpi, RealDevice) {
   }
 }
 
+#ifndef ELBOWCAL_GPIOD_API
+#error "host_tests/CMakeLists.txt passes the hal's ELBOWCAL_GPIOD_API to this test"
+#endif
 TEST(HalGpio, ApiVersionMatchesTheBuild) {
-  const int api = hal::libgpiod_api();
-  EXPECT_TRUE(api == 1 || api == 2);
+  // The libgpiod API that CMake chose from the installed version (hal/CMakeLists.txt) is the one
+  // the library was compiled and linked with.
+  EXPECT_EQ(hal::libgpiod_api(), ELBOWCAL_GPIOD_API);
 }
 
 TEST(HalGpio, MissingChipNamesChipLineAndErrno) {
