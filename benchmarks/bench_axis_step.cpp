@@ -5,8 +5,10 @@
 
 #include <cstdio>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
+#include "../host_tests/axis_gradient_descent.hpp"
 #include "../host_tests/test_joint_axis_estimator_synth.hpp"
 #include "elbowcal/joint_axis_estimator.hpp"
 
@@ -34,20 +36,21 @@ struct TickCountReport {
   ~TickCountReport() { std::fprintf(stderr, "axis_tick calls: %ld\n", g_axis_ticks); }
 } g_tick_count_report;
 
-template <int kM>
-[[gnu::noinline]] AxisStepReport axis_tick(JointAxisEstimator<kM>& est, const axis_synth::Sample& s) {
+template <class Estimator>
+[[gnu::noinline]] AxisStepReport axis_tick(Estimator& est, const axis_synth::Sample& s) {
   ++g_axis_ticks;
   est.push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
   return est.step();
 }
 
-template <int kM, AxisMethod kMethod, AxisHeadingMode kHeading = AxisHeadingMode::fixed>
+// kGradientDescent: the seed's step rule (host_tests/axis_gradient_descent.hpp) instead of LM.
+template <int kM, bool kGradientDescent, AxisHeadingMode kHeading = AxisHeadingMode::fixed>
 void BM_AxisPushStep(benchmark::State& state) {
+  using Estimator = std::conditional_t<kGradientDescent, GradientDescentAxisEstimator<kM>, JointAxisEstimator<kM>>;
   const auto& samples = motion();
   JointAxisEstimatorParams params;
-  params.method = kMethod;
   params.heading_mode = kHeading;
-  auto est = std::make_unique<JointAxisEstimator<kM>>(params);
+  auto est = std::make_unique<Estimator>(params);
   // Warm up past the search so the measurement is the steady tracking tick.
   size_t i = 0;
   for (; i < 1500; ++i) {
@@ -89,8 +92,8 @@ void BM_AxisEvaluate(benchmark::State& state) {
   state.counters["window"] = kM;
 }
 
-constexpr AxisMethod kLm = AxisMethod::levenberg_marquardt;
-constexpr AxisMethod kGd = AxisMethod::gradient_descent;
+constexpr bool kLm = false;
+constexpr bool kGd = true;
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 100, kLm);
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 250, kLm);
 BENCHMARK_TEMPLATE2(BM_AxisPushStep, 500, kLm);

@@ -13,6 +13,7 @@
 #include <memory>
 #include <new>
 
+#include "axis_gradient_descent.hpp"
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "test_joint_axis_estimator_synth.hpp"
 #include "test_portable_inputs.hpp"
@@ -176,15 +177,13 @@ TEST(JointAxisEstimatorDerivatives, GaussNewtonMatrixIsHalfHessianAtExactFit) {
 // ---------------------------------------------------------------------------------------------
 // Convergence
 
-void expect_converges(double speed, std::initializer_list<uint64_t> seeds, AxisMethod method = AxisMethod::levenberg_marquardt) {
+void expect_converges(double speed, std::initializer_list<uint64_t> seeds) {
   for (uint64_t seed : seeds) {
     axis_synth::Config cfg;
     cfg.seed = seed;
     cfg.speed = speed;
     axis_synth::Arm arm(cfg);
-    JointAxisEstimatorParams p;
-    p.method = method;
-    Estimator est(p);
+    Estimator est;
     const RunResult r = run(est, arm, cfg.rest_s + 30.0);
     EXPECT_FALSE(r.any_nan) << "seed " << seed;
     EXPECT_LE(r.converged_after_onset_s, 5.0) << "speed " << speed << " seed " << seed;
@@ -258,9 +257,7 @@ TEST(JointAxisEstimatorConvergence, GradientDescentOptionRunsWithoutNaN) {
     axis_synth::Config cfg;
     cfg.seed = seed;
     axis_synth::Arm arm(cfg);
-    JointAxisEstimatorParams p;
-    p.method = AxisMethod::gradient_descent;
-    Estimator est(p);
+    GradientDescentAxisEstimator<500> est;
     const RunResult r = run(est, arm, cfg.rest_s + 30.0);
     EXPECT_FALSE(r.any_nan);
     EXPECT_GT(r.updates, 2000);

@@ -11,6 +11,7 @@
 #include <memory>
 #include <vector>
 
+#include "axis_gradient_descent.hpp"
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "test_joint_axis_estimator_synth.hpp"
 
@@ -25,14 +26,16 @@ struct Outcome {
   double mean_error_10_40s_deg = 0.0;
 };
 
-Outcome run(AxisMethod method, double speed, uint64_t seed) {
+enum class Method { levenberg_marquardt, gradient_descent };
+const char* to_string(Method m) { return m == Method::levenberg_marquardt ? "levenberg_marquardt" : "gradient_descent"; }
+
+template <class Estimator>
+Outcome run(double speed, uint64_t seed) {
   axis_synth::Config cfg;
   cfg.seed = seed;
   cfg.speed = speed;
   axis_synth::Arm arm(cfg);
-  JointAxisEstimatorParams p;
-  p.method = method;
-  auto est = std::make_unique<JointAxisEstimator<500>>(p);
+  auto est = std::make_unique<Estimator>();
   const double duration_s = cfg.rest_s + 40.0;
   const long n = std::lround(duration_s * cfg.rate_hz);
   double last_bad = cfg.rest_s;
@@ -69,21 +72,22 @@ TEST(JointAxisEstimatorCompare, LevenbergMarquardtVersusGradientDescent) {
   std::printf("|---|---|---|---|---|---|---|\n");
   for (double speed : {0.4, 1.0, 2.5}) {
     double median_time[2] = {0.0, 0.0};
-    for (AxisMethod m : {AxisMethod::levenberg_marquardt, AxisMethod::gradient_descent}) {
+    for (Method m : {Method::levenberg_marquardt, Method::gradient_descent}) {
       std::vector<double> t, fin, mean;
       int ok = 0;
       for (uint64_t seed : seeds) {
-        const Outcome o = run(m, speed, seed);
+        const Outcome o = m == Method::levenberg_marquardt ? run<JointAxisEstimator<500>>(speed, seed)
+                                                           : run<GradientDescentAxisEstimator<500>>(speed, seed);
         t.push_back(o.within_2deg_s);
         fin.push_back(o.final_error_deg);
         mean.push_back(o.mean_error_10_40s_deg);
         ok += o.within_2deg_s <= 5.0 ? 1 : 0;
-        if (m == AxisMethod::levenberg_marquardt) {
+        if (m == Method::levenberg_marquardt) {
           EXPECT_LE(o.within_2deg_s, 5.0) << "LM, speed " << speed << ", seed " << seed;
         }
       }
       const double worst = *std::max_element(t.begin(), t.end());
-      median_time[m == AxisMethod::levenberg_marquardt ? 0 : 1] = median(t);
+      median_time[m == Method::levenberg_marquardt ? 0 : 1] = median(t);
       std::printf("| %s | %.1f | %d / %zu | %.2f | %.2f | %.3f | %.3f |\n", to_string(m), speed, ok, seeds.size(),
                   median(t), worst, median(fin), median(mean));
     }

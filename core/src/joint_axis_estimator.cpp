@@ -1,18 +1,13 @@
-// Non-template helpers of JointAxisEstimator (see joint_axis_estimator.hpp, docs/axis-estimator.md).
-#include "elbowcal/joint_axis_estimator.hpp"
+// Non-template parts of the joint-axis estimator: the heading mode's name (axis_estimator_params.hpp),
+// the sphere and circle geometry (axis_math.hpp) and the minor rate (axis_window.hpp).
+#include "elbowcal/axis_estimator_params.hpp"
+#include "elbowcal/axis_math.hpp"
+#include "elbowcal/axis_window.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 namespace elbowcal {
-
-const char* to_string(AxisMethod m) {
-  switch (m) {
-    case AxisMethod::levenberg_marquardt: return "levenberg_marquardt";
-    case AxisMethod::gradient_descent: return "gradient_descent";
-  }
-  return "?";
-}
 
 const char* to_string(AxisHeadingMode m) {
   switch (m) {
