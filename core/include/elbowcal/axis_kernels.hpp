@@ -121,10 +121,10 @@ template <std::size_t kPadded>
 PassSums pass_fixed(const SampleColumns<kPadded>& columns, const Vec3& a, const Tangent& ta, const Vec3& b,
                     const Tangent& tb, float degenerate_sin2) {
   const auto f = [](double x) { return static_cast<float>(x); };
-  const float a0 = f(a[0]), a1 = f(a[1]), a2 = f(a[2]);
+  const float av[3] = {f(a[0]), f(a[1]), f(a[2])};
   const float b0 = f(b[0]), b1 = f(b[1]), b2 = f(b[2]);
-  const float p0 = f(ta(0, 0)), p1 = f(ta(1, 0)), p2 = f(ta(2, 0));  // flexion tangent 1
-  const float q0 = f(ta(0, 1)), q1 = f(ta(1, 1)), q2 = f(ta(2, 1));  // flexion tangent 2
+  const float pv[3] = {f(ta(0, 0)), f(ta(1, 0)), f(ta(2, 0))};  // flexion tangent 1
+  const float qv[3] = {f(ta(0, 1)), f(ta(1, 1)), f(ta(2, 1))};  // flexion tangent 2
   const float c0 = f(tb(0, 0)), c1 = f(tb(1, 0)), c2 = f(tb(2, 0));  // pronation tangent 1
   const float e0 = f(tb(0, 1)), e1 = f(tb(1, 1)), e2 = f(tb(2, 1));  // pronation tangent 2
   const F4 eps = splat(degenerate_sin2);
@@ -135,62 +135,23 @@ PassSums pass_fixed(const SampleColumns<kPadded>& columns, const Vec3& a, const 
     // Aligned: the columns are 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
     const auto load = [&](int c) { return load4_aligned(&columns[c][k]); };
     // Row by row (few live values): u = M b and v = R b one component at a time, dotted at once
-    // with a and the flexion tangents; w = M^T a and z = R^T a accumulated over rows.
-    F4 num, dn_a1, dn_a2, s, ds_a1, ds_a2, w0, w1, w2, z0, z1, z2;
-    {
-      const F4 m0 = load(0), m1 = load(1), m2 = load(2);
-      const F4 r0 = load(9), r1 = load(10), r2 = load(11);
+    // with a and the flexion tangents; w = M^T a and z = R^T a accumulated over rows. The first
+    // row's products initialise the sums (no addition to zero, so the bits are those of
+    // u0 a0 + u1 a1 + u2 a2).
+    // t: N, dN/da1, dN/da2, s, ds/da1, ds/da2, w0, w1, w2, z0, z1, z2
+    F4 t[12];
+#pragma GCC unroll 3
+    for (int i = 0; i < 3; ++i) {
+      const F4 m0 = load(3 * i), m1 = load(3 * i + 1), m2 = load(3 * i + 2);
+      const F4 r0 = load(9 + 3 * i), r1 = load(10 + 3 * i), r2 = load(11 + 3 * i);
       const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
       const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
-      num = u * a0;
-      dn_a1 = u * p0;
-      dn_a2 = u * q0;
-      s = v * a0;
-      ds_a1 = v * p0;
-      ds_a2 = v * q0;
-      w0 = m0 * a0;
-      w1 = m1 * a0;
-      w2 = m2 * a0;
-      z0 = r0 * a0;
-      z1 = r1 * a0;
-      z2 = r2 * a0;
+      const F4 row[12] = {u * av[i], u * pv[i], u * qv[i], v * av[i], v * pv[i], v * qv[i],
+                          m0 * av[i], m1 * av[i], m2 * av[i], r0 * av[i], r1 * av[i], r2 * av[i]};
+      for (int j = 0; j < 12; ++j) t[j] = i == 0 ? row[j] : t[j] + row[j];
     }
-    {
-      const F4 m0 = load(3), m1 = load(4), m2 = load(5);
-      const F4 r0 = load(12), r1 = load(13), r2 = load(14);
-      const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
-      const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
-      num += u * a1;
-      dn_a1 += u * p1;
-      dn_a2 += u * q1;
-      s += v * a1;
-      ds_a1 += v * p1;
-      ds_a2 += v * q1;
-      w0 += m0 * a1;
-      w1 += m1 * a1;
-      w2 += m2 * a1;
-      z0 += r0 * a1;
-      z1 += r1 * a1;
-      z2 += r2 * a1;
-    }
-    {
-      const F4 m0 = load(6), m1 = load(7), m2 = load(8);
-      const F4 r0 = load(15), r1 = load(16), r2 = load(17);
-      const F4 u = m0 * b0 + m1 * b1 + m2 * b2;
-      const F4 v = r0 * b0 + r1 * b1 + r2 * b2;
-      num += u * a2;
-      dn_a1 += u * p2;
-      dn_a2 += u * q2;
-      s += v * a2;
-      ds_a1 += v * p2;
-      ds_a2 += v * q2;
-      w0 += m0 * a2;
-      w1 += m1 * a2;
-      w2 += m2 * a2;
-      z0 += r0 * a2;
-      z1 += r1 * a2;
-      z2 += r2 * a2;
-    }
+    const F4 num = t[0], dn_a1 = t[1], dn_a2 = t[2], s = t[3], ds_a1 = t[4], ds_a2 = t[5];
+    const F4 w0 = t[6], w1 = t[7], w2 = t[8], z0 = t[9], z1 = t[10], z2 = t[11];
     const F4 dn_b1 = w0 * c0 + w1 * c1 + w2 * c2;
     const F4 dn_b2 = w0 * e0 + w1 * e1 + w2 * e2;
     const F4 ds_b1 = z0 * c0 + z1 * c1 + z2 * c2;
