@@ -142,6 +142,30 @@ TEST(Tracker, BiasedGyrosStillGiveAZeroPoseAndAccurateAngles) {
   }
 }
 
+// Any constant rate from 25 to 400 Hz: every time-like parameter is in seconds (or scaled to the
+// rate), so the zero pose comes after 0.5 s and the axes converge within a few seconds; only the
+// window (M = 500 samples) spans a rate-dependent time.
+TEST(Tracker, AnyRateFrom25To400HzTracks) {
+  for (double rate_hz : {25.0, 40.0, 125.0, 200.0, 400.0}) {
+    SCOPED_TRACE(testing::Message() << rate_hz << " Hz");
+    sim::SimParams p;
+    p.seed = 1;
+    p.duration_s = 30.0;
+    p.rate_hz = rate_hz;
+    TrackerParams tp;
+    tp.sample_rate_hz = rate_hz;
+    const RunResult r = run(p, tp);
+    ASSERT_TRUE(r.summary.zero_pose_taken);
+    EXPECT_NEAR(r.summary.zero_pose_t_s, 0.5, 1.5 / rate_hz + 0.01);
+    ASSERT_TRUE(r.summary.converged);
+    EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, rate_hz < 30.0 ? 10.0 : 7.0);
+    double flexion_rmse = 0.0, pronation_rmse = 0.0;
+    angle_rmse(r, r.summary.converged_t_s + 5.0, flexion_rmse, pronation_rmse);
+    EXPECT_LT(flexion_rmse, rate_hz < 30.0 ? 3.0 : 2.0);
+    EXPECT_LT(pronation_rmse, rate_hz < 30.0 ? 5.0 : 3.0);
+  }
+}
+
 // An explicit zero-pose time: no zero before it (so no angles), the zero taken at it, and the
 // angles referenced to the pose there, even though a still pose came earlier.
 TEST(Tracker, ZeroAtTimeTakesTheZeroPoseThere) {

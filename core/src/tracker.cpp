@@ -69,13 +69,20 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   JointAxisEstimatorParams a;
   a.heading_mode = mode;
   a.sample_rate_hz = 1.0 / sample_period_s(p);
-  // The estimator's defaults are in samples for 100 Hz; scale the time-like ones to the rate.
+  // The estimator's defaults are in samples and steps (one step per tick) for 100 Hz; scale every
+  // time-like one to the rate, so that each spans the same seconds at any rate (docs/axis-estimator.md).
   const double scale = (1.0 / sample_period_s(p)) / 100.0;
-  a.min_samples = std::max(10, static_cast<int>(std::lround(a.min_samples * scale)));
-  a.rest_hold_samples = std::max(3, static_cast<int>(std::lround(a.rest_hold_samples * scale)));
-  a.min_moving_samples = std::max(5, static_cast<int>(std::lround(a.min_moving_samples * scale)));
-  a.heading_converge_min_moving_samples =
-      std::max(10, static_cast<int>(std::lround(a.heading_converge_min_moving_samples * scale)));
+  auto scaled = [scale](int samples_at_100_hz, int at_least) {
+    return std::max(at_least, static_cast<int>(std::lround(samples_at_100_hz * scale)));
+  };
+  a.min_samples = scaled(a.min_samples, 10);
+  a.rest_hold_samples = scaled(a.rest_hold_samples, 3);
+  a.min_moving_samples = scaled(a.min_moving_samples, 5);
+  a.heading_converge_min_moving_samples = scaled(a.heading_converge_min_moving_samples, 10);
+  a.converged_hold_steps = scaled(a.converged_hold_steps, 5);
+  a.restart_after_steps = scaled(a.restart_after_steps, 100);
+  a.restart_after_degenerate_ticks = scaled(a.restart_after_degenerate_ticks, 20);
+  a.information_reference_steps = scaled(a.information_reference_steps, 100);
   return a;
 }
 
