@@ -199,7 +199,9 @@ bool ZeroPoseDetector::acc_tilted(const Vec3& short_sum, const Vec3& run_start_s
   // Only once the short average holds nothing but this run's samples.
   if (state_.run_samples < coeffs_.gyro_average_samples) return false;
   const double norms = std::sqrt(sq3(short_sum) * sq3(run_start_sum));
-  return !(short_sum.dot(run_start_sum) >= coeffs_.acc_tilt_min_cos * norms);
+  const double dot = short_sum(0) * run_start_sum(0) + short_sum(1) * run_start_sum(1) +
+                     short_sum(2) * run_start_sum(2);  // scalar order (see sq3)
+  return !(dot >= coeffs_.acc_tilt_min_cos * norms);
 }
 
 StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upper,
