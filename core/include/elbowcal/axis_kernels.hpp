@@ -115,6 +115,16 @@ PassSums block_pass(int padded, const Map& map, const Accumulate& accumulate) {
   return out;
 }
 
+/// y = A x for the 3x3 matrix A whose entry (i, j) is the column first + row_stride i + col_stride j
+/// (strides 3, 1: the stored matrix; 1, 3: its transpose), each row summed left to right.
+template <class Load, class X>
+inline void mat3_vec(const Load& load, int first, int row_stride, int col_stride, X x0, X x1, X x2, F4 (&y)[3]) {
+  for (int i = 0; i < 3; ++i) {
+    const int c = first + row_stride * i;
+    y[i] = load(c) * x0 + load(c + col_stride) * x1 + load(c + 2 * col_stride) * x2;
+  }
+}
+
 /// Fixed heading: the pass at (a, b) in the tangent bases ta, tb, from M and R(1<-2) per sample;
 /// float block sums over 32 samples. degenerate_sin2 = degenerate_sin_min^2 [1].
 template <std::size_t kPadded>
@@ -202,12 +212,11 @@ PassSums pass_heading(const SampleColumns<kPadded>& columns, const Vec3& a, cons
     // Aligned: the columns are 64-byte aligned and kPadded a multiple of 4, so k is a 16-byte step.
     const auto load = [&](int c) { return load4_aligned(&columns[c][k]); };
     // A0 = R1 a; B0 = Rz R2 b; W = Rz W2 - W1.
-    const F4 ax = load(0) * a0 + load(1) * a1 + load(2) * a2;
-    const F4 ay = load(3) * a0 + load(4) * a1 + load(5) * a2;
-    const F4 az = load(6) * a0 + load(7) * a1 + load(8) * a2;
-    const F4 bx2 = load(9) * b0 + load(10) * b1 + load(11) * b2;
-    const F4 by2 = load(12) * b0 + load(13) * b1 + load(14) * b2;
-    const F4 bz = load(15) * b0 + load(16) * b1 + load(17) * b2;
+    F4 a_e[3], b_2[3];
+    mat3_vec(load, 0, 3, 1, a0, a1, a2, a_e);
+    mat3_vec(load, 9, 3, 1, b0, b1, b2, b_2);
+    const F4 ax = a_e[0], ay = a_e[1], az = a_e[2];
+    const F4 bx2 = b_2[0], by2 = b_2[1], bz = b_2[2];
     const F4 bx = bx2 * cd - by2 * sd;
     const F4 by = bx2 * sd + by2 * cd;
     const F4 w2x = load(21), w2y = load(22);
@@ -247,16 +256,12 @@ PassSums pass_heading(const SampleColumns<kPadded>& columns, const Vec3& a, cons
   const auto accumulate = [&](int k, const F4* st, BlockSums<5>& blk) {
     const auto load = [&](int c) { return load4_aligned(&columns[c][k]); };
     const F4 uax = st[0], uay = st[1], uaz = st[2], rbx = st[3], rby = st[4], ubz = st[5];
-    // R1^T ua, then the flexion tangents
-    const F4 va0 = load(0) * uax + load(3) * uay + load(6) * uaz;
-    const F4 va1 = load(1) * uax + load(4) * uay + load(7) * uaz;
-    const F4 va2 = load(2) * uax + load(5) * uay + load(8) * uaz;
-    // R2^T Rz^T ub, then the pronation tangents
-    const F4 vb0 = load(9) * rbx + load(12) * rby + load(15) * ubz;
-    const F4 vb1 = load(10) * rbx + load(13) * rby + load(16) * ubz;
-    const F4 vb2 = load(11) * rbx + load(14) * rby + load(17) * ubz;
-    const F4 g[5] = {va0 * p0 + va1 * p1 + va2 * p2, va0 * q0 + va1 * q1 + va2 * q2,
-                     vb0 * c0 + vb1 * c1 + vb2 * c2, vb0 * e0 + vb1 * e1 + vb2 * e2, st[6]};
+    // R1^T ua and R2^T Rz^T ub, then the flexion and the pronation tangents
+    F4 va[3], vb[3];
+    mat3_vec(load, 0, 1, 3, uax, uay, uaz, va);
+    mat3_vec(load, 9, 1, 3, rbx, rby, ubz, vb);
+    const F4 g[5] = {va[0] * p0 + va[1] * p1 + va[2] * p2, va[0] * q0 + va[1] * q1 + va[2] * q2,
+                     vb[0] * c0 + vb[1] * c1 + vb[2] * c2, vb[0] * e0 + vb[1] * e1 + vb[2] * e2, st[6]};
     blk.add(g, st[7], st[8], st[9]);
   };
   return block_pass<5, 32, 8, 10>(static_cast<int>(kPadded), map, accumulate);
