@@ -312,7 +312,7 @@ std::string fmt_vec(const Vec3& v) {
 /// ratio RMS e / RMS |w_r| and the formal axis std-devs, sampled every tick with an axis estimate,
 /// and the ticks per hold reason (the tracker output's hold; skipped rows count as bad_sample).
 struct FitStats {
-  static constexpr int kHoldReasons = static_cast<int>(HoldReason::field_disturbed) + 1;
+  static constexpr int kHoldReasons = static_cast<int>(HoldReason::flexion_not_observed) + 1;
   uint64_t ticks_with_estimate = 0;
   double residual_ratio_sum = 0.0;
   uint64_t residual_ratio_below_gate = 0;  ///< ticks with the ratio under the convergence gate
@@ -405,8 +405,10 @@ void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const Tra
   ++acc.rows;
   if (!out.angles_valid) return;
   ++acc.rows_with_angles;
-  if (row.has_flexion_true) acc.flexion.add(wrap_deg(out.flexion_deg - row.flexion_true_deg));
-  if (row.has_pronation_true) acc.pronation.add(wrap_deg(out.pronation_deg - row.pronation_true_deg));
+  if (row.has_flexion_true && out.flexion_observed) acc.flexion.add(wrap_deg(out.flexion_deg - row.flexion_true_deg));
+  if (row.has_pronation_true && out.pronation_observed) {
+    acc.pronation.add(wrap_deg(out.pronation_deg - row.pronation_true_deg));
+  }
 }
 
 bool Replay::process(const RecordingRow& row) {

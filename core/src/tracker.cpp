@@ -24,6 +24,8 @@ const char* to_string(HoldReason r) {
     case HoldReason::bad_sample: return "bad_sample";
     case HoldReason::step_rejected: return "step_rejected";
     case HoldReason::field_disturbed: return "field_disturbed";
+    case HoldReason::pronation_not_observed: return "pronation_not_observed";
+    case HoldReason::flexion_not_observed: return "flexion_not_observed";
   }
   return "?";
 }
@@ -86,6 +88,12 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   return a;
 }
 
+SingleAxisFitParams single_axis_params(const TrackerParams& p) {
+  SingleAxisFitParams a;
+  a.sample_rate_hz = 1.0 / sample_period_s(p);
+  return a;
+}
+
 }  // namespace
 
 template <int kWindow>
@@ -94,7 +102,8 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       heading_(relative_heading_params(params, kWindow)),
       zero_pose_(zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
-      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)) {
+      estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
+      single_axis_(single_axis_params(params)) {
   const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
   carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
   axis_alpha_ = params_.axis_smoothing_s > 0.0
@@ -195,6 +204,8 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   out.heading_source = relative.source;
   if (!relative.heading_estimated) summary_.heading_source_switches = heading_.monitor().state().switches;
   if (out.heading_source == HeadingSource::constraint) ++summary_.constraint_heading_ticks;
+  // One-axis motion: the single axis the degenerate 2-DoF fit cannot give.
+  fit_single_axis(relative);
   // Zero pose: the detector, then delta applied to it.
   update_zero_pose(sample, relative);
   // Axes and angles.
@@ -204,6 +215,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   // State and quality.
   update_state(sample.t_s, out, angles);
   write_angles(angles_ok, angles, out);
+  write_single_axis_angle(out);
   // auto's start phase: the magnetometers' agreement with the constraint, and the hand-over.
   hand_over_heading(sample.t_s, fit);
   return out;
@@ -391,6 +403,80 @@ void BasicElbowTracker<kWindow>::hand_over_heading(double t_s, const AxisFit& fi
   state_.zero_heading_known = true;
   summary_.magnetometer_handover = true;
   summary_.magnetometer_handover_t_s = t_s;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::fit_single_axis(const RelativeOrientation& relative) {
+  if (!params_.enable_single_axis || heading_.window_paused()) return;
+  const WindowSample& w = heading_.window_sample();
+  single_axis_.set_estimate_heading(relative.heading_estimated);
+  single_axis_.push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
+  // Only needed until the 2-DoF fit has converged; the search is the costly part.
+  if (state_.state != TrackerState::tracking && state_.zero_pose_valid && summary_.motion_started) {
+    single_axis_.fit();
+  }
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::write_single_axis_angle(TrackerOutput& out) {
+  single_axis_out_.active = false;
+  if (!params_.enable_single_axis || state_.state == TrackerState::tracking || !state_.zero_pose_valid ||
+      !single_axis_.has_fit()) {
+    return;
+  }
+  const WindowSample& w = heading_.window_sample();
+  const Mat3 now = single_axis_.upper_from_fore(w.q_upper, w.q_fore);
+  SingleAxisOutputState& o = single_axis_out_;
+  // Until the kind is decided the flexion reading feeds the sign decision.
+  const double raw_rad = single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore, state_.zero_acc_dir_upper,
+                                                o.decided && o.is_pronation);
+  if (!o.decided) {
+    o.angle_sum_rad += raw_rad;
+    ++o.angle_count;
+    if (!single_axis_.converged()) return;
+    // Which DoF: the pronation axis is fixed in IMU2 and near the vertical there at the zero pose
+    // (a forearm pointing down); the flexion axis is fixed in IMU1 and near horizontal in both
+    // frames at the zero pose. Between the two bands the pose does not tell, and neither is given.
+    const Vec3& u = single_axis_.axis_upper();
+    const Vec3 u_fore = now.transpose() * u;
+    const double fore_tilt_cos = std::abs(u_fore.dot(state_.zero_acc_dir_fore));
+    const double upper_tilt_cos = std::abs(u.dot(state_.zero_acc_dir_upper));
+    double s = 0.0, pronation_cos = 1.0, flexion_cos = 0.0;
+    portable_sincos(params_.single_axis_pronation_max_tilt_deg * kRadPerDeg, s, pronation_cos);
+    portable_sincos(params_.single_axis_flexion_min_tilt_deg * kRadPerDeg, s, flexion_cos);
+    const bool pronation = fore_tilt_cos >= pronation_cos;
+    const bool flexion = fore_tilt_cos <= flexion_cos && upper_tilt_cos <= flexion_cos;
+    if (!pronation && !flexion) return;
+    o.is_pronation = pronation;
+    if (o.is_pronation) {
+      o.sign = u_fore.dot(state_.zero_acc_dir_fore) >= 0.0 ? 1.0 : -1.0;
+    } else {
+      const double mean_rad = o.angle_sum_rad / static_cast<double>(o.angle_count);
+      o.sign = std::abs(mean_rad) * kDegPerRad >= params_.flexion_sign_min_mean_deg && mean_rad < 0.0 ? -1.0 : 1.0;
+    }
+    o.decided = true;
+  }
+  if (!single_axis_.converged()) return;
+  o.active = true;
+  const double angle_rad = o.is_pronation ? single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore,
+                                                                   state_.zero_acc_dir_upper, true)
+                                          : raw_rad;
+  const double angle_deg = o.sign * angle_rad * kDegPerRad;
+  out.state = TrackerState::tracking;
+  out.angles_valid = true;
+  out.carrying_deg = 0.0;
+  out.quality = clamp01(1.0 - single_axis_.residual_ratio() / params_.quality_residual_ratio_zero);
+  if (o.is_pronation) {
+    out.flexion_observed = false;
+    out.pronation_deg = (params_.side == ArmSide::right ? 1.0 : -1.0) * angle_deg;
+    out.hold = HoldReason::flexion_not_observed;
+  } else {
+    out.pronation_observed = false;
+    out.flexion_deg = angle_deg;
+    out.flexion_axis_upper = o.sign * single_axis_.axis_upper();
+    out.axes_valid = true;
+    out.hold = HoldReason::pronation_not_observed;
+  }
 }
 
 template class BasicElbowTracker<100>;

@@ -14,6 +14,7 @@
 #include "elbowcal/joint_axis_estimator.hpp"
 #include "elbowcal/orientation_filter.hpp"
 #include "elbowcal/relative_heading.hpp"
+#include "elbowcal/single_axis_fit.hpp"
 #include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
 #include "elbowcal/zero_pose.hpp"
@@ -42,6 +43,16 @@ struct TrackerSummary {
 };
 
 /// Mutable tracker state beyond the components' own (fixed size).
+/// One-axis output: which DoF the single axis is and its sign, decided at its first convergence.
+struct SingleAxisOutputState {
+  bool decided = false;       ///< kind and sign are locked
+  bool is_pronation = false;  ///< the axis is the forearm's long axis (near vertical at the zero pose)
+  double sign = 1.0;          ///< applied to the fit's axis [1]
+  double angle_sum_rad = 0.0; ///< sum of the angle with the fit's own sign since motion (sign decision)
+  uint64_t angle_count = 0;
+  bool active = false;        ///< this tick the single axis gives the angle
+};
+
 struct TrackerInternalState {
   TrackerState state = TrackerState::zeroing;
   bool have_axis_reference = false;
@@ -100,6 +111,7 @@ class BasicElbowTracker {
   /// 9d and auto: the constraint's check of the magnetometers' relative heading.
   const HeadingMonitor& heading_monitor() const { return heading_.monitor(); }
   const RelativeHeading& relative_heading() const { return heading_; }
+  const SingleAxisFit& single_axis_fit() const { return single_axis_; }
 
  private:
   /// The window that steps: the one the relative heading chose (axis_estimator(), mutable).
@@ -115,6 +127,8 @@ class BasicElbowTracker {
   void update_state(double t_s, TrackerOutput& out, ElbowAngles& angles);
   void write_angles(bool angles_ok, const ElbowAngles& angles, TrackerOutput& out);
   void hand_over_heading(double t_s, const AxisFit& fit);
+  void fit_single_axis(const RelativeOrientation& relative);
+  void write_single_axis_angle(TrackerOutput& out);
   // Helpers.
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
@@ -125,6 +139,8 @@ class BasicElbowTracker {
   ZeroPoseDetector zero_pose_;
   AxisEstimator estimator_fixed_;    ///< delta = 0 (trust the magnetometers)
   AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
+  SingleAxisFit single_axis_;        ///< one-axis motion: the axis the 2-DoF fit cannot give
+  SingleAxisOutputState single_axis_out_;
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;
   TrackerSummary summary_;

@@ -32,6 +32,10 @@ enum class HoldReason : uint8_t {
   bad_sample,       ///< NaN/Inf input skipped
   step_rejected,    ///< the step did not lower the cost; kept the last good estimate
   field_disturbed,  ///< auto: the magnetometer heading is disturbed; axes kept, window paused
+  /// Only flexion moves: its angle is given from the single axis, pronation is not observed (empty).
+  pronation_not_observed,
+  /// Only pronation moves: its angle is given from the single axis, flexion is not observed (empty).
+  flexion_not_observed,
 };
 const char* to_string(HoldReason r);
 
@@ -39,6 +43,10 @@ struct TrackerOutput {
   double t_s = 0.0;
   TrackerState state = TrackerState::zeroing;
   bool angles_valid = false;         ///< false: the angle fields must not be printed
+  /// With angles_valid: false when only the other DoF moves (one-axis motion), so this angle is
+  /// not observed and must not be printed (hold says which).
+  bool flexion_observed = true;
+  bool pronation_observed = true;
   double flexion_deg = 0.0;          ///< flexion(+)/extension(-) from the zero pose
   double pronation_deg = 0.0;        ///< pronation(+)/supination(-) from the zero pose
   double carrying_deg = 0.0;         ///< residual about a x b: carrying-angle deviation (quality signal)
@@ -77,6 +85,15 @@ struct TrackerParams {
   HeadingMode heading = HeadingMode::automatic;  ///< default auto (see HeadingMode)
   /// auto with magnetometers: the monitor's tuning (its sample_rate_hz is set from sample_rate_hz).
   HeadingMonitorParams heading_monitor{};
+  /// One-axis motion (a hinge, or only one DoF moving): a single axis found by SingleAxisFit gives
+  /// its angle while the 2-DoF fit is degenerate. Which DoF it is comes from its angle to the
+  /// vertical at the zero pose: a forearm pointing down has its long (pronation) axis near the
+  /// vertical, the flexion axis is near horizontal. Pronation within this angle [deg], default 45;
+  double single_axis_pronation_max_tilt_deg = 45.0;
+  /// flexion beyond this one [deg], default 65; in between neither is given (ambiguous pose).
+  double single_axis_flexion_min_tilt_deg = 65.0;
+  /// Give one-axis angles at all; default true.
+  bool enable_single_axis = true;
   /// Explicit zero-pose time [s], for recordings made without the still pose: the zero pose is
   /// taken at the first sample at or after it, from what is still around it (the still window, then
   /// refined while the rest lasts) or from that single sample. NaN (default): the first still

@@ -100,9 +100,9 @@ std::string_view OutputCsvWriter::format(const OutputRecord& record) {
     field_text(value);
   };
   number(record.t_valid, o.t_s, -1);
-  number(o.angles_valid, o.flexion_deg, precision_.angle_decimals);
-  number(o.angles_valid, o.pronation_deg, precision_.angle_decimals);
-  number(o.angles_valid, o.carrying_deg, precision_.angle_decimals);
+  number(o.angles_valid && o.flexion_observed, o.flexion_deg, precision_.angle_decimals);
+  number(o.angles_valid && o.pronation_observed, o.pronation_deg, precision_.angle_decimals);
+  number(o.angles_valid && o.flexion_observed && o.pronation_observed, o.carrying_deg, precision_.angle_decimals);
   for (int i = 0; i < 3; ++i) number(o.axes_valid, o.flexion_axis_upper[i], precision_.axis_decimals);
   for (int i = 0; i < 3; ++i) number(o.axes_valid, o.pronation_axis_fore[i], precision_.axis_decimals);
   text(to_string(o.state));
