@@ -51,8 +51,9 @@ SingleAxisFit::SingleAxisFit(const SingleAxisFitParams& params) : params_(params
   coeffs_.window_samples = samples_in(params_.window_s, rate, 16, kSingleAxisMaxSamples);
   coeffs_.min_samples = std::min(coeffs_.window_samples, samples_in(params_.min_window_s, rate, 16, kSingleAxisMaxSamples));
   coeffs_.hold_ticks = samples_in(params_.converged_hold_s, rate, 1, 1 << 20);
+  coeffs_.search_interval_ticks = samples_in(params_.search_interval_s, rate, 1, 1 << 20);
   double s = 0.0;
-  portable_sincos(params_.max_axis_drift_deg_s * kRadPerDeg / rate, s, coeffs_.max_axis_step_cos);
+  portable_sincos(params_.max_axis_change_deg * kRadPerDeg, s, coeffs_.max_axis_change_cos);
   for (int i = 0; i < 36; ++i) portable_sincos((-180.0 + 10.0 * i) * kRadPerDeg, coeffs_.grid_sin[i], coeffs_.grid_cos[i]);
   for (int i = 0; i < 11; ++i) portable_sincos((i - 5) * kFineStepRad, coeffs_.fine_sin[i], coeffs_.fine_cos[i]);
 }
@@ -156,6 +157,24 @@ double SingleAxisFit::search_delta(Vec3& axis) const {
   return wrap_pi((-180.0 + 10.0 * best) * kRadPerDeg + offset);
 }
 
+double SingleAxisFit::refine_delta(double delta, Vec3& axis) const {
+  // A parabola through delta - 1 deg, delta, delta + 1 deg, its step clamped to one grid spacing.
+  double s = 0.0, c = 1.0;
+  portable_sincos(delta, s, c);
+  const double cs = coeffs_.fine_cos[6], sn = coeffs_.fine_sin[6];  // +1 deg
+  Vec3 a = axis;
+  const double mid = residual(c, s, a);
+  Vec3 b = axis;
+  const double lo = residual(c * cs + s * sn, s * cs - c * sn, b);
+  Vec3 d = axis;
+  const double hi = residual(c * cs - s * sn, s * cs + c * sn, d);
+  axis = a;
+  const double curvature = lo - 2.0 * mid + hi;
+  if (!(curvature > 0.0)) return delta;
+  const double step = std::clamp(0.5 * (lo - hi) / curvature, -1.0, 1.0) * kFineStepRad;
+  return wrap_pi(delta + step);
+}
+
 void SingleAxisFit::fit() {
   if (state_.count < coeffs_.min_samples) {
     state_.has_fit = false;
@@ -166,7 +185,14 @@ void SingleAxisFit::fit() {
   const Vec3 previous = state_.axis_upper;
   Vec3 axis = state_.has_fit ? previous : Vec3(1.0, 1.0, 1.0).normalized();
   double delta = 0.0;
-  if (params_.estimate_heading) delta = search_delta(axis);
+  if (params_.estimate_heading) {
+    if (!state_.has_fit || ++state_.ticks_since_search >= coeffs_.search_interval_ticks) {
+      delta = search_delta(axis);
+      state_.ticks_since_search = 0;
+    } else {
+      delta = refine_delta(state_.delta_rad, axis);
+    }
+  }
   double s = 0.0, c = 1.0;
   portable_sincos(delta, s, c);
   const double off_axis = residual(c, s, axis);
@@ -174,15 +200,24 @@ void SingleAxisFit::fit() {
   const double along = std::max(0.0, dot3(axis, times(m, axis)));
   if (state_.has_fit && dot3(axis, previous) < 0.0) axis = -axis;  // sign continuity
   const double n = static_cast<double>(state_.count);
-  const bool moved_little = !state_.has_fit || dot3(axis, previous) >= coeffs_.max_axis_step_cos;
+
   state_.axis_upper = axis;
   state_.delta_rad = delta;
   state_.rms_rate_rad_s = std::sqrt(along / n);
   state_.residual_ratio = along > 0.0 ? std::sqrt(off_axis / along) : 1.0;
   state_.has_fit = true;
-  const bool good = state_.rms_rate_rad_s >= params_.min_rate_rad_s &&
-                    state_.residual_ratio <= params_.max_residual_ratio && moved_little;
-  state_.good_ticks = good ? std::min(state_.good_ticks + 1, 1 << 20) : 0;
+  const bool fits = state_.rms_rate_rad_s >= params_.min_rate_rad_s &&
+                    state_.residual_ratio <= params_.max_residual_ratio;
+  if (!fits) {
+    state_.good_ticks = 0;
+  } else if (state_.good_ticks == 0 || std::abs(dot3(axis, state_.streak_axis)) < coeffs_.max_axis_change_cos ||
+             std::abs(wrap_pi(delta - state_.streak_delta_rad)) > params_.max_delta_change_deg * kRadPerDeg) {
+    state_.streak_axis = axis;  // a new streak starts here
+    state_.streak_delta_rad = delta;
+    state_.good_ticks = 1;
+  } else {
+    state_.good_ticks = std::min(state_.good_ticks + 1, 1 << 20);
+  }
   // Once converged it stays while the motion is one-dimensional; it ends when it no longer is.
   if (state_.good_ticks >= coeffs_.hold_ticks) state_.converged = true;
   if (state_.residual_ratio > params_.max_residual_ratio) state_.converged = false;

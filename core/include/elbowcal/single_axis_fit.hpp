@@ -43,10 +43,17 @@ struct SingleAxisFitParams {
   double min_rate_rad_s = 0.2;
   /// RMS off-axis / RMS along the axis at most [1], default 0.2 (the 2-DoF fit's gate).
   double max_residual_ratio = 0.2;
-  /// The axis moves by less than this per second [deg/s] while converging, default 1.
-  double max_axis_drift_deg_s = 1.0;
-  /// All conditions held for this long [s], default 0.5.
-  double converged_hold_s = 0.5;
+  /// The axis stays within this of where it was when the conditions began to hold [deg],
+  /// default 0.5.
+  double max_axis_change_deg = 0.5;
+  /// Estimated delta: it stays within this of where it was when the conditions began to hold
+  /// [deg], default 1 (a delta the motion leaves poorly determined wanders, and the angle with it).
+  double max_delta_change_deg = 1.0;
+  /// All conditions held for this long [s], default 1.
+  double converged_hold_s = 1.0;
+  /// Estimated delta: the full grid search every this long, a local parabola step between [s],
+  /// default 0.1 (the search costs ~47 moment evaluations, the step 3).
+  double search_interval_s = 0.1;
 };
 
 /// Derived once from the parameters.
@@ -54,7 +61,8 @@ struct SingleAxisFitCoefficients {
   int window_samples = 400;      ///< [samples]
   int min_samples = 100;         ///< [samples]
   int hold_ticks = 50;           ///< [ticks]
-  double max_axis_step_cos = 1.0;  ///< cos of the largest axis change per tick [1]
+  int search_interval_ticks = 10;  ///< [ticks]
+  double max_axis_change_cos = 1.0;  ///< cos(max_axis_change_deg) [1]
   std::array<double, 36> grid_cos{};  ///< cos / sin of the coarse delta grid (10 deg)
   std::array<double, 36> grid_sin{};
   std::array<double, 11> fine_cos{};  ///< cos / sin of -5..5 deg, 1 deg steps
@@ -89,6 +97,9 @@ struct SingleAxisFitState {
   double rms_rate_rad_s = 0.0;      ///< RMS of w_r along u [rad/s]
   double residual_ratio = 1.0;      ///< RMS off-axis / RMS along u [1]
   int good_ticks = 0;               ///< consecutive ticks meeting every condition
+  int ticks_since_search = 0;       ///< fit() calls since the last full delta search
+  Vec3 streak_axis = Vec3::UnitX(); ///< the axis when the conditions began to hold
+  double streak_delta_rad = 0.0;    ///< delta then [rad]
   bool converged = false;
 };
 
@@ -134,6 +145,7 @@ class SingleAxisFit {
   /// Off-axis energy of M(delta); axis in/out: the power iteration's start and result.
   double residual(double cos_delta, double sin_delta, Vec3& axis) const;
   double search_delta(Vec3& axis) const;
+  double refine_delta(double delta_rad, Vec3& axis) const;
 
   SingleAxisFitParams params_;
   SingleAxisFitCoefficients coeffs_;
