@@ -357,7 +357,7 @@ bool BasicElbowTracker<kWindow>::decompose_angles(const RelativeOrientation& rel
 template <int kWindow>
 void BasicElbowTracker<kWindow>::update_state(double t_s, TrackerOutput& out, ElbowAngles& angles) {
   if (state_.state == TrackerState::calibrating && axis_estimator().converged() && state_.zero_pose_valid &&
-      state_.flexion_count >= params_.flexion_sign_min_samples) {
+      static_cast<double>(state_.flexion_count) * sample_period_s(params_) >= params_.flexion_sign_min_s - 1e-9) {
     // Lock the anatomical signs: flexion towards the larger (mean) excursion since the zero pose.
     const double mean_flexion_rad =
         state_.flexion_count > 0 ? state_.flexion_sum_rad / static_cast<double>(state_.flexion_count) : 0.0;

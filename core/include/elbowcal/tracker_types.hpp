@@ -122,9 +122,9 @@ struct TrackerParams {
   /// current delta until this long after convergence, then keeps it [s], default 10. Later changes
   /// of delta are drift of the filters' headings, which the zero must not follow.
   double heading_zero_lock_s = 10.0;
-  /// Flexion sign: raw flexion samples (taken only while the axes and, when estimated, delta are
-  /// trustworthy) needed before tracking starts [ticks], default 100.
-  uint32_t flexion_sign_min_samples = 100;
+  /// Flexion sign: time of raw flexion samples (taken only while the axes and, when estimated,
+  /// delta are trustworthy) needed before tracking starts [s], default 1.
+  double flexion_sign_min_s = 1.0;
   /// Heading estimated: delta rating needed for a flexion-sign sample [1], default 0.3.
   double flexion_sign_min_heading_rating = 0.3;
   /// auto, start phase: |(9d relative heading) - delta| below which the magnetometers agree with the
