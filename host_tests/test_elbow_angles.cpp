@@ -1,6 +1,7 @@
 // Tests of the generalised Euler decomposition (elbowcal/elbow_angles.hpp).
 #include "elbowcal/elbow_angles.hpp"
 
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/zero_pose.hpp"
 #include "test_portable_inputs.hpp"
 #include "counting_operator_new.hpp"
@@ -153,9 +154,10 @@ TEST(ElbowAngles, AnglesNearPlusMinusPi) {
       }
     }
   }
-  EXPECT_EQ(wrap_to_pi(-kPi), kPi);
-  EXPECT_EQ(wrap_to_pi(kPi), kPi);
-  EXPECT_NEAR(wrap_to_pi(3.0 * kPi + 0.25), -kPi + 0.25, 1e-12);
+  // wrap_pi (types.hpp) wraps into the closed [-pi, pi]: both ends keep their bits.
+  EXPECT_EQ(wrap_pi(-kPi), -kPi);
+  EXPECT_EQ(wrap_pi(kPi), kPi);
+  EXPECT_NEAR(wrap_pi(3.0 * kPi + 0.25), -kPi + 0.25, 1e-12);
 }
 
 // Any rotation decomposes (c is orthogonal to a and b'), and the returned branch has |carrying|

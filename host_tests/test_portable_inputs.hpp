@@ -5,7 +5,7 @@
 // different input on x86-64 (glibc picks FMA variants at run time) and on aarch64/armhf; a test that
 // sits near one of its thresholds then passes on one and fails on the other, which says nothing about
 // the code under test. These use only + - * / sqrt and the simulator's portable sin/cos/log
-// (sim/portable_math.hpp), so with -ffp-contract=off and EIGEN_DONT_VECTORIZE (top-level
+// (elbowcal/portable_math.hpp), so with -ffp-contract=off and EIGEN_DONT_VECTORIZE (top-level
 // CMakeLists.txt) a seed gives the same input everywhere.
 //
 // Normal and Uniform are drop-ins for std::normal_distribution<double> / std::uniform_real_distribution
@@ -19,16 +19,14 @@
 #include <limits>
 #include <type_traits>
 
-#include "elbowcal/elbow_angles.hpp"  // portable_atan2
-#include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/types.hpp"
 
 namespace elbowcal::test {
 
-using sim::portable_cos;
-using sim::portable_log;
-using sim::portable_sin;
-using sim::portable_sincos;
+// The simulator's sin and cos (portable_sin_sim, portable_cos_sim) under the names the tests use.
+inline double portable_sin(double x) { return portable_sin_sim(x); }
+inline double portable_cos(double x) { return portable_cos_sim(x); }
 
 /// Uniform in [0, 1) from a 32- or 64-bit engine (std::mt19937, std::mt19937_64): libstdc++'s
 /// generate_canonical<double, 53>, i.e. ceil(53 / bits) draws, sum(x_i 2^(bits i)) / 2^(bits m).
@@ -152,7 +150,7 @@ inline double exp(double x) {
 inline Quat angle_axis(double angle_rad, const Vec3& unit_axis) {
   double s = 0.0;
   double c = 0.0;
-  portable_sincos(0.5 * angle_rad, s, c);
+  portable_sincos_sim(0.5 * angle_rad, s, c);
   return Quat(c, s * unit_axis.x(), s * unit_axis.y(), s * unit_axis.z());
 }
 

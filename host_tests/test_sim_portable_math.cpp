@@ -6,11 +6,11 @@
 #include <limits>
 #include <random>
 
-#include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/portable_math.hpp"
 
 namespace {
 
-using namespace elbowcal::sim;
+using namespace elbowcal;
 
 double ulp(double x) {
   x = std::abs(x);
@@ -27,13 +27,13 @@ TEST(SimPortableMath, SinCosMatchLibm) {
     for (int i = 0; i < 200000; ++i) {
       const double x = dist(rng);
       double s = 0.0, c = 0.0;
-      portable_sincos(x, s, c);
+      portable_sincos_sim(x, s, c);
       const double rs = std::sin(x);
       const double rc = std::cos(x);
       ASSERT_LE(std::abs(s - rs), 2.0 * ulp(rs)) << "sin(" << x << ")";
       ASSERT_LE(std::abs(c - rc), 2.0 * ulp(rc)) << "cos(" << x << ")";
-      ASSERT_EQ(s, portable_sin(x));
-      ASSERT_EQ(c, portable_cos(x));
+      ASSERT_EQ(s, portable_sin_sim(x));
+      ASSERT_EQ(c, portable_cos_sim(x));
       ++checked;
     }
   }
@@ -42,17 +42,17 @@ TEST(SimPortableMath, SinCosMatchLibm) {
   // and the 113-bit pi/2 leaves an absolute error ~1e-32 (a relative 1e-16 of the result).
   for (int k = -2000; k <= 2000; ++k) {
     const double x = k * 1.5707963267948966;
-    ASSERT_LE(std::abs(portable_sin(x) - std::sin(x)), 2.0 * ulp(std::sin(x)) + 1e-30) << "k " << k;
-    ASSERT_LE(std::abs(portable_cos(x) - std::cos(x)), 2.0 * ulp(std::cos(x)) + 1e-30) << "k " << k;
+    ASSERT_LE(std::abs(portable_sin_sim(x) - std::sin(x)), 2.0 * ulp(std::sin(x)) + 1e-30) << "k " << k;
+    ASSERT_LE(std::abs(portable_cos_sim(x) - std::cos(x)), 2.0 * ulp(std::cos(x)) + 1e-30) << "k " << k;
     if (k % 2 != 0) {
-      ASSERT_LE(std::abs(portable_cos(x)), 1e-12) << "k " << k;
+      ASSERT_LE(std::abs(portable_cos_sim(x)), 1e-12) << "k " << k;
     }
   }
-  EXPECT_EQ(portable_sin(0.0), 0.0);
-  EXPECT_EQ(portable_cos(0.0), 1.0);
-  EXPECT_TRUE(std::signbit(portable_sin(-0.0)));
-  EXPECT_TRUE(std::isnan(portable_sin(std::numeric_limits<double>::infinity())));
-  EXPECT_TRUE(std::isnan(portable_cos(std::nan(""))));
+  EXPECT_EQ(portable_sin_sim(0.0), 0.0);
+  EXPECT_EQ(portable_cos_sim(0.0), 1.0);
+  EXPECT_TRUE(std::signbit(portable_sin_sim(-0.0)));
+  EXPECT_TRUE(std::isnan(portable_sin_sim(std::numeric_limits<double>::infinity())));
+  EXPECT_TRUE(std::isnan(portable_cos_sim(std::nan(""))));
 }
 
 TEST(SimPortableMath, LogMatchesLibm) {

@@ -1,9 +1,9 @@
 // Generalised Euler decomposition about (a, c = a x b', b'); derivation in docs/angles.md.
 #include "elbowcal/elbow_angles.hpp"
 
-#include <array>
 #include <cmath>
-#include <limits>
+
+#include "elbowcal/portable_math.hpp"
 
 namespace elbowcal {
 
@@ -14,30 +14,6 @@ constexpr double kMinAxisNorm = 1e-9;
 // R0 must be a rotation to this tolerance (max |R0^T R0 - I| entry); a quaternion-derived matrix is
 // orthonormal to ~1e-15, so this only rejects garbage.
 constexpr double kOrthonormalTolerance = 1e-6;
-
-// atan(t) for t in [0, 1]. Above tan(pi/8) it uses atan(t) = pi/4 + atan((t - 1) / (t + 1)), which maps
-// t onto |z| <= tan(pi/8) ~ 0.414; there the odd Taylor series to z^45 (u = z^2 <= 0.172) is below
-// 2^-56 relative. One division and one addition of rounding error, no iterated reduction.
-// (-1)^n / (2n + 3), n = 0..21, rounded once at compile time (IEEE division, as at run time).
-constexpr std::array<double, 22> kAtanCoefficients = [] {
-  std::array<double, 22> c{};
-  for (int n = 0; n < 22; ++n) c[n] = ((n % 2 == 0) ? 1.0 : -1.0) / static_cast<double>(2 * n + 3);
-  return c;
-}();
-
-double atan_series(double z) {
-  const double u = z * z;
-  // atan z = z - z u P(u), P(u) = sum_n kAtanCoefficients[n] u^n (Horner from the top).
-  double p = 0.0;
-  for (int n = 21; n >= 0; --n) p = kAtanCoefficients[n] + u * p;
-  return z - z * u * p;
-}
-
-double atan_unit(double t) {
-  constexpr double kTanPi8 = 0.41421356237309503;  // tan(pi/8) = sqrt(2) - 1
-  if (t <= kTanPi8) return atan_series(t);
-  return 0.25 * kPi + atan_series((t - 1.0) / (t + 1.0));
-}
 
 // Scalar vector algebra with a fixed evaluation order. Eigen's vectorised products use fused
 // multiply-add on aarch64 (NEON vfma, untouched by -ffp-contract=off) and reduce in a different order
@@ -82,85 +58,6 @@ inline double atan2_half_open(double y, double x) {
 }
 
 }  // namespace
-
-double portable_atan2(double y, double x) {
-  if (std::isnan(x) || std::isnan(y)) return x + y;
-  const double pi_2 = 0.5 * kPi;
-  const bool x_negative = std::signbit(x);
-  const double ax = std::fabs(x);
-  const double ay = std::fabs(y);
-  double r;
-  if (std::isinf(ax) || std::isinf(ay)) {
-    if (std::isinf(ax) && std::isinf(ay)) {
-      r = x_negative ? 0.75 * kPi : 0.25 * kPi;
-    } else if (std::isinf(ay)) {
-      r = pi_2;
-    } else {
-      r = x_negative ? kPi : 0.0;
-    }
-  } else if (ay == 0.0) {
-    r = x_negative ? kPi : 0.0;  // atan2(+-0, -0 or negative) = +-pi
-  } else if (ax == 0.0) {
-    r = pi_2;
-  } else if (ay <= ax) {
-    const double a = atan_unit(ay / ax);
-    r = x_negative ? kPi - a : a;
-  } else {
-    const double a = pi_2 - atan_unit(ax / ay);
-    r = x_negative ? kPi - a : a;
-  }
-  return std::signbit(y) ? -r : r;
-}
-
-void portable_sincos(double x, double& sin_x, double& cos_x) {
-  if (!std::isfinite(x)) {
-    sin_x = cos_x = std::numeric_limits<double>::quiet_NaN();
-    return;
-  }
-  // x = k pi/2 + r, |r| <= pi/4, with pi/2 split Cody-Waite style: kPi2Hi has 33 significant bits,
-  // so k * kPi2Hi is exact for |k| < 2^20.
-  constexpr double kPi2Hi = 1.5707963267341256141662597656250;     // pi/2 rounded to 33 bits
-  constexpr double kPi2Lo = 6.077100506506192203e-11;             // pi/2 - kPi2Hi
-  const double k = std::nearbyint(x * (2.0 / kPi));
-  const double r = (x - k * kPi2Hi) - k * kPi2Lo;
-  const double u = r * r;
-  // Taylor to r^19 (sin) and r^20 (cos): below 1e-19 for |r| <= pi/4.
-  double ps = -1.0 / 121645100408832000.0;            // -1/19!
-  ps = 1.0 / 355687428096000.0 + u * ps;             // 1/17!
-  ps = -1.0 / 1307674368000.0 + u * ps;              // -1/15!
-  ps = 1.0 / 6227020800.0 + u * ps;                  // 1/13!
-  ps = -1.0 / 39916800.0 + u * ps;                   // -1/11!
-  ps = 1.0 / 362880.0 + u * ps;                      // 1/9!
-  ps = -1.0 / 5040.0 + u * ps;                       // -1/7!
-  ps = 1.0 / 120.0 + u * ps;                         // 1/5!
-  ps = -1.0 / 6.0 + u * ps;                          // -1/3!
-  const double s = r + r * u * ps;
-  double pc = 1.0 / 2432902008176640000.0;           // 1/20!
-  pc = -1.0 / 6402373705728000.0 + u * pc;           // -1/18!
-  pc = 1.0 / 20922789888000.0 + u * pc;              // 1/16!
-  pc = -1.0 / 87178291200.0 + u * pc;                // -1/14!
-  pc = 1.0 / 479001600.0 + u * pc;                   // 1/12!
-  pc = -1.0 / 3628800.0 + u * pc;                    // -1/10!
-  pc = 1.0 / 40320.0 + u * pc;                       // 1/8!
-  pc = -1.0 / 720.0 + u * pc;                        // -1/6!
-  pc = 1.0 / 24.0 + u * pc;                          // 1/4!
-  pc = -0.5 + u * pc;                                // -1/2!
-  const double c = 1.0 + u * pc;
-  const long quadrant = static_cast<long>(std::fmod(k, 4.0) + 4.0) % 4;
-  switch (quadrant) {
-    case 0: sin_x = s; cos_x = c; break;
-    case 1: sin_x = c; cos_x = -s; break;
-    case 2: sin_x = -s; cos_x = -c; break;
-    default: sin_x = -c; cos_x = s; break;
-  }
-}
-
-double wrap_to_pi(double angle_rad) {
-  double r = std::remainder(angle_rad, 2.0 * kPi);  // in [-pi, pi]
-  if (r <= -kPi) r += 2.0 * kPi;
-  if (r > kPi) r = kPi;
-  return r;
-}
 
 Mat3 rotation_about(const Vec3& unit_axis, double angle_rad) {
   double sin_t = 0.0;

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "elbowcal/elbow_angles.hpp"
+#include "elbowcal/portable_math.hpp"
 
 namespace elbowcal {
 

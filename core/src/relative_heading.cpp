@@ -4,7 +4,7 @@
 #include <cmath>
 #include <initializer_list>
 
-#include "elbowcal/elbow_angles.hpp"  // portable_atan2, portable_sincos
+#include "elbowcal/portable_math.hpp"
 
 namespace elbowcal {
 

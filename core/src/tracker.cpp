@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "elbowcal/portable_math.hpp"
+
 namespace elbowcal {
 
 const char* to_string(TrackerState s) {

@@ -1,7 +1,7 @@
 // Zero-pose detector (elbowcal/zero_pose.hpp).
 #include "elbowcal/zero_pose.hpp"
 
-#include "elbowcal/elbow_angles.hpp"  // portable_sincos
+#include "elbowcal/portable_math.hpp"
 
 #include <algorithm>
 #include <cmath>

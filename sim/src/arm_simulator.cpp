@@ -3,7 +3,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/sim/scalar_linalg.hpp"
 
 namespace elbowcal::sim {
@@ -14,7 +14,7 @@ namespace {
 Mat3 rotation(const Vec3& n, double angle_rad) {
   double s = 0.0;
   double c = 0.0;
-  portable_sincos(angle_rad, s, c);
+  portable_sincos_sim(angle_rad, s, c);
   const double t = 1.0 - c;
   Mat3 r;
   r << c + t * n.x() * n.x(), t * n.x() * n.y() - s * n.z(), t * n.x() * n.z() + s * n.y(),
@@ -82,7 +82,7 @@ Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
   const Vec3 p1 = scalar::normalized(scalar::cross(bone_axis, helper));
   const Vec3 p2 = scalar::cross(bone_axis, p1);
   const double around = rng.uniform(0.0, 2.0 * kPi);
-  return radius_m * (portable_cos(around) * p1 + portable_sin(around) * p2);
+  return radius_m * (portable_cos_sim(around) * p1 + portable_sin_sim(around) * p2);
 }
 
 }  // namespace
@@ -219,8 +219,8 @@ ArmSimulator::ArmSimulator(const SimParams& params)
   // Zero pose: upper arm near vertical, elbow slightly flexed, forearm below horizontal.
   const double tilt = m.zero_upper_arm_tilt_max_deg * kRadPerDeg * std::sqrt(rng.uniform01());
   const double tilt_dir = rng.uniform(0.0, 2.0 * kPi);
-  model_.shoulder_zero_rad[0] = tilt * portable_cos(tilt_dir);
-  model_.shoulder_zero_rad[1] = tilt * portable_sin(tilt_dir);
+  model_.shoulder_zero_rad[0] = tilt * portable_cos_sim(tilt_dir);
+  model_.shoulder_zero_rad[1] = tilt * portable_sin_sim(tilt_dir);
   model_.shoulder_zero_rad[2] = rng.uniform(-1.0, 1.0) * m.zero_humeral_rotation_max_deg * kRadPerDeg;
   model_.flexion_zero_rad = rng.uniform(m.zero_flexion_min_deg, m.zero_flexion_max_deg) * kRadPerDeg;
   model_.pronation_zero_rad = rng.uniform(-1.0, 1.0) * m.zero_pronation_max_deg * kRadPerDeg;

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/sim/scalar_linalg.hpp"
 
 namespace elbowcal::sim {
@@ -63,8 +63,8 @@ Quat Rng::rotation() {
   const double a2 = 2.0 * kPi * u2;
   const double a3 = 2.0 * kPi * u3;
   double s2 = 0.0, c2 = 0.0, s3 = 0.0, c3 = 0.0;
-  portable_sincos(a2, s2, c2);
-  portable_sincos(a3, s3, c3);
+  portable_sincos_sim(a2, s2, c2);
+  portable_sincos_sim(a3, s3, c3);
   Quat q(r2 * c3, r1 * s2, r1 * c2, r2 * s3);
   return scalar::normalized(q);
 }
@@ -77,8 +77,8 @@ Vec3 Rng::tilted(const Vec3& axis, double max_angle_rad) {
   const Vec3 p2 = scalar::cross(n, p1);
   const double around = 2.0 * kPi * uniform01();
   const double tilt = max_angle_rad * std::sqrt(uniform01());
-  const Vec3 dir = portable_cos(around) * p1 + portable_sin(around) * p2;
-  return scalar::normalized(Vec3(portable_cos(tilt) * n + portable_sin(tilt) * dir));
+  const Vec3 dir = portable_cos_sim(around) * p1 + portable_sin_sim(around) * p2;
+  return scalar::normalized(Vec3(portable_cos_sim(tilt) * n + portable_sin_sim(tilt) * dir));
 }
 
 }  // namespace elbowcal::sim

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "elbowcal/sim/portable_math.hpp"
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/types.hpp"
 
 namespace elbowcal::sim {
@@ -77,7 +77,7 @@ Scalar3 MultiSine::at(double t_s, double speed) const {
     const double w = 2.0 * kPi * freq_hz[k] * speed;
     double s = 0.0;
     double c = 0.0;
-    portable_sincos(arg, s, c);
+    portable_sincos_sim(arg, s, c);
     out.value += amplitude[k] * s;
     out.rate += amplitude[k] * w * c;
     out.accel -= amplitude[k] * w * w * s;

@@ -13,7 +13,8 @@
 // Every rotation has such a decomposition (c is orthogonal to both a and b'); of its two branches the
 // one with the smaller |carrying| is returned, so R = R0 gives (0, 0, 0). Angles are in (-pi, pi].
 // Cost per call: two 3x3 mat-vec products, 3 portable atan2 (~60 flops each), 3 sqrt, ~150 other
-// flops; no allocation, no throw, no libm transcendental (bit-identical across platforms).
+// flops; no allocation, no throw, no libm transcendental (portable_math.hpp: bit-identical across
+// platforms).
 #pragma once
 
 #include "elbowcal/types.hpp"
@@ -105,18 +106,5 @@ bool sign_pronation_axis_proximal(const Vec3& pronation_axis_fore, const Vec3& a
 
 /// Rotation matrix of a right-handed rotation by angle_rad about unit_axis (Rodrigues).
 Mat3 rotation_about(const Vec3& unit_axis, double angle_rad);
-
-// Platform-independent trigonometry. libm's atan2/sin/cos are not correctly rounded and differ
-// between x86 (FMA ifunc variants) and ARM builds; these use only + - * / and sqrt (exact IEEE
-// operations, no FMA with -ffp-contract=off), so a replay gives the same bits everywhere.
-// Accuracy (test PortableTrigMatchesLongDouble): a few ulp.
-
-/// atan2 with IEEE special cases (signed zeros, infinities, NaN propagation); result in [-pi, pi].
-double portable_atan2(double y, double x);
-/// sin and cos of x; accurate for |x| up to ~1e5 rad, deterministic beyond. NaN/Inf give NaN.
-void portable_sincos(double x, double& sin_x, double& cos_x);
-
-/// Wraps an angle into (-pi, pi].
-double wrap_to_pi(double angle_rad);
 
 }  // namespace elbowcal
