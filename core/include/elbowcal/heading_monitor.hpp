@@ -1,5 +1,5 @@
 // HeadingMonitor: checks the magnetometers' relative heading against the joint constraint, in
-// constant time per tick, and decides which one R(1<-2) takes its heading from (issue 6, auto mode).
+// constant time per tick, and decides which one R(1<-2) takes its heading from (the auto heading mode).
 //
 // With 9D filters both headings refer to magnetic north, so R(1<-2) = R1^T R2 needs no correction
 // while the field is clean. A local disturbance at one sensor turns that sensor's filter frame about

@@ -421,18 +421,34 @@ class OrientationFilter {
   static uint32_t inc(uint32_t n) { return n == UINT32_MAX ? n : n + 1; }
 
   void update_inertial(const Vec3& gyr_rad_s, const Vec3& acc_m_s2) {
-    using namespace filter_detail;
-    OrientationFilterState<T>& s = state_;
-    const OrientationFilterCoefficients<T>& k = coeffs_;
-    const T one = c1();
     const V gyr{cst(gyr_rad_s.x()), cst(gyr_rad_s.y()), cst(gyr_rad_s.z())};
     // Accelerometer in units of g: +-16 g fits the fixed-point range with room for squares.
     constexpr double kGPerMs2 = 1.0 / kGravity_m_s2;
     const V acc{cst(acc_m_s2.x() * kGPerMs2), cst(acc_m_s2.y() * kGPerMs2), cst(acc_m_s2.z() * kGPerMs2)};
-    const T bias_unscale = cst(1.0 / kBiasScale);
-    V bias{s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+    V bias = unscaled_bias();
+    const bool was_resting = detect_rest(gyr, acc, bias);
+    integrate_gyro(gyr, bias);
+    const bool acc_startup = lowpass_acc(acc, was_resting);
+    Q corr{c1(), T{}, T{}, T{}};
+    const bool have_corr = correct_inclination(corr);
+    estimate_bias(corr, have_corr, acc_startup);
+    state_.last_gyr = gyr;
+  }
 
-    // --- Rest detection (sensor frame): slow gyro and an accelerometer close to its own low-pass.
+  /// The bias estimate [rad/s] (bias_scaled / kBiasScale).
+  V unscaled_bias() const {
+    const T bias_unscale = cst(1.0 / kBiasScale);
+    const V& b = state_.bias_scaled;
+    return {b.x * bias_unscale, b.y * bias_unscale, b.z * bias_unscale};
+  }
+
+  /// Rest detection (sensor frame): slow gyro and an accelerometer close to its own low-pass. Updates
+  /// `resting` and the bias checkpoints; a rest's end rolls the bias back, and `bias` with it.
+  /// Returns whether the previous sample was at rest.
+  bool detect_rest(const V& gyr, const V& acc, V& bias) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     if (s.acc_samples == 0) {
       s.rest_gyr_lp = gyr;
       s.rest_acc_lp = acc;
@@ -451,11 +467,18 @@ class OrientationFilter {
     }
     const bool was_resting = s.resting;
     s.resting = s.rest_samples >= k.rest_min_samples && k.rest_min_samples > 0;
-    // The rest measurement is the low-passed gyro, which the detector also tests: by the sample at which
-    // it sees the motion (0.19 s after a smooth onset on 6D seed 46), the measurement has carried the
-    // onset into the bias for several samples (0.054 deg/s there). Checkpoint the bias, before this
-    // sample's update, every rest_filter_tau_s while resting; when the rest ends, go back to the older
-    // checkpoint (taken 1-2 rest_filter_tau_s ago, before the low-pass could see the new motion).
+    checkpoint_rest_bias(was_resting, bias);
+    return was_resting;
+  }
+
+  /// The rest measurement is the low-passed gyro, which the detector also tests: by the sample at which
+  /// it sees the motion (0.19 s after a smooth onset on 6D seed 46), the measurement has carried the
+  /// onset into the bias for several samples (0.054 deg/s there). Checkpoint the bias, before this
+  /// sample's update, every rest_filter_tau_s while resting; when the rest ends, go back to the older
+  /// checkpoint (taken 1-2 rest_filter_tau_s ago, before the low-pass could see the new motion).
+  void checkpoint_rest_bias(bool was_resting, V& bias) {
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     if (s.resting) {
       if (!was_resting || ++s.rest_snap_age >= k.rest_lp_samples) {
         s.rest_snap_bias[0] = was_resting ? s.rest_snap_bias[1] : s.bias_scaled;
@@ -469,18 +492,24 @@ class OrientationFilter {
     } else if (was_resting) {
       s.bias_scaled = s.rest_snap_bias[0];
       for (int i = 0; i < 6; ++i) s.bias_p[i] = s.rest_snap_p[0][i];
-      bias = {s.bias_scaled.x * bias_unscale, s.bias_scaled.y * bias_unscale, s.bias_scaled.z * bias_unscale};
+      bias = unscaled_bias();
       // A rest that ends during the accelerometer start-up ends the start-up: its plain running
       // mean (each sample 1/n, one stage) was restarted at the rest's declaration and is the still
       // pose's vertical; carried into the motion it passes the sensor's acceleration at 1/n, i.e.
       // its velocity change over the mean's length (a forearm at double speed on a 3 s still pose:
       // 1.8-3.5 deg of tilt error for 3 s after onset, against 0.2-0.6 deg once the two-stage
       // low-pass runs). The two stages start from that mean. (acc_samples keeps counting: the
-      // magnetometer's start-up follows it as before.)
+      // magnetometer's start-up follows acc_samples, not the accelerometer's start-up flag.)
       if (params_.end_startup_at_rest_end && s.acc_samples < k.acc_init_samples) s.acc_startup_ended = true;
     }
+  }
 
-    // --- Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
+  /// Strapdown: dq = (cos x, v sin(x)/x), x = |v|, v = (gyr - bias) T/2, as polynomials in x^2.
+  void integrate_gyro(const V& gyr, const V& bias) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const T one = c1();
     const V v{(gyr.x - bias.x) * k.half_period_s, (gyr.y - bias.y) * k.half_period_s,
               (gyr.z - bias.z) * k.half_period_s};
     const T x2 = dot(v, v);
@@ -489,8 +518,14 @@ class OrientationFilter {
     const Q dq{cos_x, v.x * sinc_x, v.y * sinc_x, v.z * sinc_x};
     s.q_gyr = mul(s.q_gyr, dq);
     renormalize_near_unit(s.q_gyr, cst(3.0), cst(0.5));
+  }
 
-    // --- Accelerometer in I, low-passed (averaging start-up: gain max(k, 1/n)).
+  /// Accelerometer in I, low-passed (averaging start-up: gain max(k, 1/n)). Returns whether the
+  /// start-up was running at this sample.
+  bool lowpass_acc(const V& acc, bool was_resting) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     const V acc_i = rotate(s.q_gyr, acc);
     T k_acc = k.k_acc_stage;
     const bool acc_startup = s.acc_samples < k.acc_init_samples && !s.acc_startup_ended;
@@ -511,8 +546,15 @@ class OrientationFilter {
     } else {
       lowpass(s.acc_lp2, s.acc_lp1, k_acc);
     }
+    return acc_startup;
+  }
 
-    // --- Inclination correction: rotate the filtered vector (in E') exactly onto +z.
+  /// Inclination correction: rotate the filtered vector (in E') exactly onto +z. Returns false, with
+  /// `corr` untouched, when the vector is too short to carry information.
+  bool correct_inclination(Q& corr) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const T one = c1();
     V a_raw = rotate(s.q_incl, s.acc_lp2);
     // Above 4 g per axis (only right after start-up) scale by 1/16 so that the square fits fixed point.
     const T a_max = tmax(tmax(ScalarTraits<T>::abs(a_raw.x), ScalarTraits<T>::abs(a_raw.y)), ScalarTraits<T>::abs(a_raw.z));
@@ -521,73 +563,35 @@ class OrientationFilter {
       a_raw = {a_raw.x * sixteenth, a_raw.y * sixteenth, a_raw.z * sixteenth};
     }
     const T a_norm2 = dot(a_raw, a_raw);
-    Q corr{one, T{}, T{}, T{}};
-    bool have_corr = false;
-    if (a_norm2 > cst(1e-4)) {  // |a| > 0.01 g (free fall or zero input: no information)
-      // Unit vector first: |a| may be up to ~16 g right after start-up, and squares must fit.
-      const T a_inv = one / ScalarTraits<T>::sqrt(a_norm2);
-      const V a{a_raw.x * a_inv, a_raw.y * a_inv, a_raw.z * a_inv};
-      // Shortest arc a -> z: (1 + a_z, a_y, -a_x, 0), norm^2 = 2 (1 + a_z).
-      T w = one + a.z;
-      T qx = a.y;
-      T qy = -a.x;
-      T n2 = w + w;
-      if (w < cst(1e-6)) {  // upside down: any horizontal axis; take x
-        w = T{};
-        qx = one;
-        qy = T{};
-        n2 = one;
-      }
-      const T inv = one / ScalarTraits<T>::sqrt(n2);
-      corr = {w * inv, qx * inv, qy * inv, T{}};
-      s.q_incl = mul(corr, s.q_incl);
-      renormalize_near_unit(s.q_incl, cst(3.0), cst(0.5));
-      have_corr = true;
+    if (!(a_norm2 > cst(1e-4))) return false;  // |a| <= 0.01 g (free fall or zero input: no information)
+    // Unit vector first: |a| may be up to ~16 g right after start-up, and squares must fit.
+    const T a_inv = one / ScalarTraits<T>::sqrt(a_norm2);
+    const V a{a_raw.x * a_inv, a_raw.y * a_inv, a_raw.z * a_inv};
+    // Shortest arc a -> z: (1 + a_z, a_y, -a_x, 0), norm^2 = 2 (1 + a_z).
+    T w = one + a.z;
+    T qx = a.y;
+    T qy = -a.x;
+    T n2 = w + w;
+    if (w < cst(1e-6)) {  // upside down: any horizontal axis; take x
+      w = T{};
+      qx = one;
+      qy = T{};
+      n2 = one;
     }
+    const T inv = one / ScalarTraits<T>::sqrt(n2);
+    corr = {w * inv, qx * inv, qy * inv, T{}};
+    s.q_incl = mul(corr, s.q_incl);
+    renormalize_near_unit(s.q_incl, cst(3.0), cst(0.5));
+    return true;
+  }
 
-    // --- Bias estimation: a 3-state Kalman filter with sequential scalar measurement updates.
+  /// Bias estimation: a 3-state Kalman filter with sequential scalar measurement updates.
+  void estimate_bias(const Q& corr, bool have_corr, bool acc_startup) {
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     // Prediction: the bias may wander; its variance grows (bounded by the initial variance).
     for (int i : {0, 3, 5}) s.bias_p[i] = tmin(s.bias_p[i] + k.bias_p_growth, k.bias_p_init);
-    if (params_.motion_bias_estimation) {
-      // The drift of I seen in E' is R (b_true - b). The inclination correction follows it through the
-      // accelerometer low-pass, so it measures LP(R) b_true - LP(R b): low-pass R and R b the same way.
-      const Q q6 = mul(s.q_incl, s.q_gyr);
-      const T two = cst(2.0);
-      const V row0{one - two * (q6.y * q6.y + q6.z * q6.z), two * (q6.x * q6.y - q6.w * q6.z),
-                   two * (q6.x * q6.z + q6.w * q6.y)};
-      const V row1{two * (q6.x * q6.y + q6.w * q6.z), one - two * (q6.x * q6.x + q6.z * q6.z),
-                   two * (q6.y * q6.z - q6.w * q6.x)};
-      const T rb0 = dot(row0, s.bias_scaled);
-      const T rb1 = dot(row1, s.bias_scaled);
-      if (acc_startup) {
-        s.rot_lp1[0] = row0;
-        s.rot_lp1[1] = row1;
-        s.rot_lp2[0] = row0;
-        s.rot_lp2[1] = row1;
-        s.rb_lp1[0] = s.rb_lp2[0] = rb0;
-        s.rb_lp1[1] = s.rb_lp2[1] = rb1;
-      } else {
-        lowpass(s.rot_lp1[0], row0, k.k_acc_stage);
-        lowpass(s.rot_lp1[1], row1, k.k_acc_stage);
-        lowpass(s.rot_lp2[0], s.rot_lp1[0], k.k_acc_stage);
-        lowpass(s.rot_lp2[1], s.rot_lp1[1], k.k_acc_stage);
-        lowpass(s.rb_lp1[0], rb0, k.k_acc_stage);
-        lowpass(s.rb_lp1[1], rb1, k.k_acc_stage);
-        lowpass(s.rb_lp2[0], s.rb_lp1[0], k.k_acc_stage);
-        lowpass(s.rb_lp2[1], s.rb_lp1[1], k.k_acc_stage);
-      }
-      if (have_corr && !acc_startup && !s.resting) {
-        // Correction rotation vector ~ 2 (x, y) [rad]; the drift it removes is minus its rate.
-        const T f = k.rate_scale_cbrt;
-        const T drift0 = -(clip(corr.x, k.bias_step_max) * f * f * f);
-        const T drift1 = -(clip(corr.y, k.bias_step_max) * f * f * f);
-        const T u = k.bias_meas_unscale;
-        const V h0{s.rot_lp2[0].x * u, s.rot_lp2[0].y * u, s.rot_lp2[0].z * u};
-        const V h1{s.rot_lp2[1].x * u, s.rot_lp2[1].y * u, s.rot_lp2[1].z * u};
-        bias_measurement(h0, (drift0 + s.rb_lp2[0]) * u, k.bias_r_motion);
-        bias_measurement(h1, (drift1 + s.rb_lp2[1]) * u, k.bias_r_motion);
-      }
-    }
+    if (params_.motion_bias_estimation) motion_bias_measurement(corr, have_corr, acc_startup);
     if (params_.rest_bias_estimation && s.resting) {
       const T u = k.bias_meas_unscale;
       const T scale = k.rest_meas_gain;
@@ -598,7 +602,52 @@ class OrientationFilter {
     s.bias_scaled.x = clip(s.bias_scaled.x, k.bias_max_scaled);
     s.bias_scaled.y = clip(s.bias_scaled.y, k.bias_max_scaled);
     s.bias_scaled.z = clip(s.bias_scaled.z, k.bias_max_scaled);
-    s.last_gyr = gyr;
+  }
+
+  /// The inclination correction as a bias measurement. The drift of I seen in E' is R (b_true - b).
+  /// The inclination correction follows it through the accelerometer low-pass, so it measures
+  /// LP(R) b_true - LP(R b): low-pass R and R b the same way.
+  void motion_bias_measurement(const Q& corr, bool have_corr, bool acc_startup) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const T one = c1();
+    const Q q6 = mul(s.q_incl, s.q_gyr);
+    const T two = cst(2.0);
+    const V row0{one - two * (q6.y * q6.y + q6.z * q6.z), two * (q6.x * q6.y - q6.w * q6.z),
+                 two * (q6.x * q6.z + q6.w * q6.y)};
+    const V row1{two * (q6.x * q6.y + q6.w * q6.z), one - two * (q6.x * q6.x + q6.z * q6.z),
+                 two * (q6.y * q6.z - q6.w * q6.x)};
+    const T rb0 = dot(row0, s.bias_scaled);
+    const T rb1 = dot(row1, s.bias_scaled);
+    if (acc_startup) {
+      s.rot_lp1[0] = row0;
+      s.rot_lp1[1] = row1;
+      s.rot_lp2[0] = row0;
+      s.rot_lp2[1] = row1;
+      s.rb_lp1[0] = s.rb_lp2[0] = rb0;
+      s.rb_lp1[1] = s.rb_lp2[1] = rb1;
+    } else {
+      lowpass(s.rot_lp1[0], row0, k.k_acc_stage);
+      lowpass(s.rot_lp1[1], row1, k.k_acc_stage);
+      lowpass(s.rot_lp2[0], s.rot_lp1[0], k.k_acc_stage);
+      lowpass(s.rot_lp2[1], s.rot_lp1[1], k.k_acc_stage);
+      lowpass(s.rb_lp1[0], rb0, k.k_acc_stage);
+      lowpass(s.rb_lp1[1], rb1, k.k_acc_stage);
+      lowpass(s.rb_lp2[0], s.rb_lp1[0], k.k_acc_stage);
+      lowpass(s.rb_lp2[1], s.rb_lp1[1], k.k_acc_stage);
+    }
+    if (have_corr && !acc_startup && !s.resting) {
+      // Correction rotation vector ~ 2 (x, y) [rad]; the drift it removes is minus its rate.
+      const T f = k.rate_scale_cbrt;
+      const T drift0 = -(clip(corr.x, k.bias_step_max) * f * f * f);
+      const T drift1 = -(clip(corr.y, k.bias_step_max) * f * f * f);
+      const T u = k.bias_meas_unscale;
+      const V h0{s.rot_lp2[0].x * u, s.rot_lp2[0].y * u, s.rot_lp2[0].z * u};
+      const V h1{s.rot_lp2[1].x * u, s.rot_lp2[1].y * u, s.rot_lp2[1].z * u};
+      bias_measurement(h0, (drift0 + s.rb_lp2[0]) * u, k.bias_r_motion);
+      bias_measurement(h1, (drift1 + s.rb_lp2[1]) * u, k.bias_r_motion);
+    }
   }
 
   /// Scalar Kalman update of the (scaled) bias with the measurement y = h . b + noise(r).
@@ -625,27 +674,51 @@ class OrientationFilter {
   }
 
   void update_mag(const Vec3& mag) {
+    V me;
+    Q q6;
+    T norm{};
+    T sin_dip{};
+    if (!level_field(mag, me, q6, norm, sin_dip)) return;
+    detect_mag_disturbance(norm, sin_dip);
+    lowpass_heading_rows(q6);
+    T gain{};
+    bool steady = true;
+    if (!heading_gain(gain, steady)) return;
+    T pz{};
+    if (!correct_heading(me, gain, pz)) return;
+    heading_bias_measurement(pz, steady);
+  }
+
+  /// The field in E' (me), with its norm [scaled unit] and sin(dip), and q6 = R(sensor -> E').
+  /// The first field sets the power-of-two scale. Returns false for a zero or non-finite first field
+  /// or a (near) zero field.
+  bool level_field(const Vec3& mag, V& me, Q& q6, T& norm, T& sin_dip) {
     using namespace filter_detail;
     OrientationFilterState<T>& s = state_;
-    const OrientationFilterCoefficients<T>& k = coeffs_;
     const T one = c1();
     if (!s.mag_seen) {
       const double n = mag.norm();
-      if (!(n > 0.0) || !std::isfinite(n)) return;
+      if (!(n > 0.0) || !std::isfinite(n)) return false;
       int e = 0;
       (void)std::frexp(n, &e);  // n = f 2^e, f in [0.5, 1)
       s.mag_scale = std::ldexp(1.0, -e);
     }
     const V m{cst(mag.x() * s.mag_scale), cst(mag.y() * s.mag_scale), cst(mag.z() * s.mag_scale)};
-    const Q q6 = mul(s.q_incl, s.q_gyr);
-    const V me = rotate(q6, m);
+    q6 = mul(s.q_incl, s.q_gyr);
+    me = rotate(q6, m);
     const T norm2 = dot(me, me);
-    if (!(norm2 > cst(1e-8))) return;
+    if (!(norm2 > cst(1e-8))) return false;
     const T inv_norm = one / ScalarTraits<T>::sqrt(norm2);
-    const T norm = norm2 * inv_norm;
-    const T sin_dip = me.z * inv_norm;
+    norm = norm2 * inv_norm;
+    sin_dip = me.z * inv_norm;
+    return true;
+  }
 
-    // --- Disturbance detection: norm and dip against a slowly adapting reference.
+  /// Disturbance detection: norm and dip against a slowly adapting reference.
+  void detect_mag_disturbance(T norm, T sin_dip) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     if (!s.mag_seen) {
       s.mag_seen = true;
       s.mag_norm_lp = norm;
@@ -667,49 +740,62 @@ class OrientationFilter {
       s.mag_undisturbed_samples = 0;
       s.mag_cand_samples = 0;
     } else if (params_.mag_disturbance_rejection) {
-      const bool close_to_ref =
-          ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_ref_norm) < k.mag_norm_th * s.mag_ref_norm &&
-          ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_ref_dip) < k.mag_dip_th;
-      if (close_to_ref) {
-        s.mag_undisturbed_samples = inc(s.mag_undisturbed_samples);
-        if (s.mag_undisturbed_samples >= k.mag_min_undisturbed_samples) {
-          s.mag_disturbed = false;
-          lowpass(s.mag_ref_norm, s.mag_norm_lp, k.k_mag_ref);
-          lowpass(s.mag_ref_dip, s.mag_dip_lp, k.k_mag_ref);
-        }
-        if (s.mag_undisturbed_samples >= k.mag_new_first_samples) s.mag_ref_confirmed = true;
-      } else {
-        s.mag_undisturbed_samples = 0;
-        s.mag_disturbed = true;
-      }
-      // A new, stable field seen during motion (so not just a still sensor near a magnet) replaces it.
-      const bool close_to_cand =
-          ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_cand_norm) < k.mag_norm_th * s.mag_cand_norm &&
-          ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_cand_dip) < k.mag_dip_th;
-      if (close_to_cand) {
-        lowpass(s.mag_cand_norm, s.mag_norm_lp, k.k_mag_ref);
-        lowpass(s.mag_cand_dip, s.mag_dip_lp, k.k_mag_ref);
-        const T bias_unscale = cst(1.0 / kBiasScale);
-        const V w{s.last_gyr.x - s.bias_scaled.x * bias_unscale, s.last_gyr.y - s.bias_scaled.y * bias_unscale,
-                  s.last_gyr.z - s.bias_scaled.z * bias_unscale};
-        if (!(dot(w, w) < k.mag_new_min_gyr2)) s.mag_cand_samples = inc(s.mag_cand_samples);
-      } else {
-        s.mag_cand_norm = s.mag_norm_lp;
-        s.mag_cand_dip = s.mag_dip_lp;
-        s.mag_cand_samples = 0;
-      }
-      const uint32_t needed = s.mag_ref_confirmed ? k.mag_new_samples : k.mag_new_first_samples;
-      if (s.mag_disturbed && s.mag_cand_samples >= needed) {
-        s.mag_ref_norm = s.mag_cand_norm;
-        s.mag_ref_dip = s.mag_cand_dip;
-        s.mag_disturbed = false;
-        s.mag_ref_confirmed = true;
-        s.mag_undisturbed_samples = k.mag_min_undisturbed_samples;
-      }
+      compare_with_mag_reference();
     }
+  }
 
-    // Row 2 of R(sensor -> E') and R2 . bias through the heading correction's own low-pass: in steady
-    // state the correction rate equals LP(R2) b_true - LP(R2 b) (see the inclination counterpart).
+  /// The low-passed field against the reference, and a new reference from a stable candidate.
+  void compare_with_mag_reference() {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const bool close_to_ref =
+        ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_ref_norm) < k.mag_norm_th * s.mag_ref_norm &&
+        ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_ref_dip) < k.mag_dip_th;
+    if (close_to_ref) {
+      s.mag_undisturbed_samples = inc(s.mag_undisturbed_samples);
+      if (s.mag_undisturbed_samples >= k.mag_min_undisturbed_samples) {
+        s.mag_disturbed = false;
+        lowpass(s.mag_ref_norm, s.mag_norm_lp, k.k_mag_ref);
+        lowpass(s.mag_ref_dip, s.mag_dip_lp, k.k_mag_ref);
+      }
+      if (s.mag_undisturbed_samples >= k.mag_new_first_samples) s.mag_ref_confirmed = true;
+    } else {
+      s.mag_undisturbed_samples = 0;
+      s.mag_disturbed = true;
+    }
+    // A new, stable field seen during motion (so not just a still sensor near a magnet) replaces it.
+    const bool close_to_cand =
+        ScalarTraits<T>::abs(s.mag_norm_lp - s.mag_cand_norm) < k.mag_norm_th * s.mag_cand_norm &&
+        ScalarTraits<T>::abs(s.mag_dip_lp - s.mag_cand_dip) < k.mag_dip_th;
+    if (close_to_cand) {
+      lowpass(s.mag_cand_norm, s.mag_norm_lp, k.k_mag_ref);
+      lowpass(s.mag_cand_dip, s.mag_dip_lp, k.k_mag_ref);
+      const V bias = unscaled_bias();
+      const V w{s.last_gyr.x - bias.x, s.last_gyr.y - bias.y, s.last_gyr.z - bias.z};
+      if (!(dot(w, w) < k.mag_new_min_gyr2)) s.mag_cand_samples = inc(s.mag_cand_samples);
+    } else {
+      s.mag_cand_norm = s.mag_norm_lp;
+      s.mag_cand_dip = s.mag_dip_lp;
+      s.mag_cand_samples = 0;
+    }
+    const uint32_t needed = s.mag_ref_confirmed ? k.mag_new_samples : k.mag_new_first_samples;
+    if (s.mag_disturbed && s.mag_cand_samples >= needed) {
+      s.mag_ref_norm = s.mag_cand_norm;
+      s.mag_ref_dip = s.mag_cand_dip;
+      s.mag_disturbed = false;
+      s.mag_ref_confirmed = true;
+      s.mag_undisturbed_samples = k.mag_min_undisturbed_samples;
+    }
+  }
+
+  /// Row 2 of R(sensor -> E') and R2 . bias through the heading correction's own low-pass: in steady
+  /// state the correction rate equals LP(R2) b_true - LP(R2 b) (see the inclination counterpart).
+  void lowpass_heading_rows(const Q& q6) {
+    using namespace filter_detail;
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    const T one = c1();
     const T two = cst(2.0);
     const V row2{two * (q6.x * q6.z - q6.w * q6.y), two * (q6.y * q6.z + q6.w * q6.x),
                  one - two * (q6.x * q6.x + q6.y * q6.y)};
@@ -721,10 +807,15 @@ class OrientationFilter {
       lowpass(s.rot2_lp, row2, k.k_mag);
       lowpass(s.rb2_lp, rb2, k.k_mag);
     }
+  }
 
-    // --- Heading gain: averaging start-up, zero while rejecting, reduced when forced.
-    T gain = k.k_mag;
-    bool steady = true;
+  /// Heading gain: averaging start-up, zero while rejecting, reduced when forced. `steady` is false
+  /// during the start-up. Returns false while the field is rejected (no correction this sample).
+  bool heading_gain(T& gain, bool& steady) {
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
+    gain = k.k_mag;
+    steady = true;
     if (s.mag_samples < k.mag_init_samples) {
       gain = tmax(gain, ScalarTraits<T>::reciprocal(s.mag_samples + 1));
       steady = false;
@@ -733,15 +824,22 @@ class OrientationFilter {
       s.mag_clean_samples = 0;
       if (s.mag_reject_samples < k.mag_max_rejection_samples) {
         ++s.mag_reject_samples;
-        return;
+        return false;
       }
       gain = gain * k.mag_forced_gain_factor;
     } else {
       s.mag_reject_samples =
           s.mag_reject_samples > k.mag_rejection_recovery ? s.mag_reject_samples - k.mag_rejection_recovery : 0;
     }
+    return true;
+  }
 
-    // --- Heading correction about z, trig-free.
+  /// Heading correction about z, trig-free: the fraction `gain` of the rotation that brings the
+  /// horizontal field me to north. Sets pz, the z component of that fraction. Returns false when the
+  /// field is vertical (no heading information).
+  bool correct_heading(const V& me, T gain, T& pz) {
+    OrientationFilterState<T>& s = state_;
+    const T one = c1();
     // Horizontal field in ENU with the current heading: rotate (x, y) by delta, where
     // cos delta = w^2 - z^2 and sin delta = 2 w z.
     const T hw = s.heading_w;
@@ -751,7 +849,7 @@ class OrientationFilter {
     const T mx = cd * me.x - sd * me.y;
     const T my = sd * me.x + cd * me.y;
     const T r2 = mx * mx + my * my;
-    if (!(r2 > cst(1e-8))) return;  // field vertical: no heading information
+    if (!(r2 > cst(1e-8))) return false;  // field vertical: no heading information
     const T r = ScalarTraits<T>::sqrt(r2);
     // Rotation by e about z with (mx, my) = r (sin e, cos e) brings the field to north (+y). Its
     // half-angle quaternion is normalize(r + my, mx); |.|^2 = 2 r (r + my).
@@ -770,14 +868,19 @@ class OrientationFilter {
     // Its norm^2 is 1 - 2 gain (1 - gain) (1 - ew): close to 1 for the small steady-state gain, so
     // the composed heading is renormalised by the Newton step (exactly only during start-up).
     const T pw = one - gain + gain * ew;
-    const T pz = gain * ez;
+    pz = gain * ez;
     Q heading{pw * hw - pz * hz, T{}, T{}, pw * hz + pz * hw};
-    renormalize_near_unit(heading, cst(3.0), cst(0.5));
+    filter_detail::renormalize_near_unit(heading, cst(3.0), cst(0.5));
     s.heading_w = heading.w;
     s.heading_z = heading.z;
     s.mag_samples = inc(s.mag_samples);
+    return true;
+  }
 
-    // --- Heading correction as a bias measurement (about the vertical of E').
+  /// The heading correction as a bias measurement (about the vertical of E').
+  void heading_bias_measurement(T pz, bool steady) {
+    OrientationFilterState<T>& s = state_;
+    const OrientationFilterCoefficients<T>& k = coeffs_;
     s.mag_clean_samples = steady ? inc(s.mag_clean_samples) : 0;
     if (params_.heading_bias_estimation && params_.motion_bias_estimation && !s.resting &&
         s.mag_clean_samples >= k.mag_bias_settle_samples) {

@@ -27,8 +27,8 @@
 //   fixed-point filter then rounds them to 2^-24, so only a value at a rounding boundary could differ.
 // None of these is guaranteed to round the same on x86-64 and ARM. The cross-target golden
 // (test_cross_golden under qemu-aarch64 and qemu-arm, docs/cross.md) shows that they give the same
-// bits for the inputs it covers; replacing them by portable versions would change the x86-64 bits, so
-// it is left to a change that regenerates the golden.
+// bits for the inputs it covers. Portable versions in their place would change the x86-64 bits too
+// (and the golden), so they stay libm.
 #pragma once
 
 namespace elbowcal {
