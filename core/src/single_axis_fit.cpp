@@ -4,7 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "elbowcal/elbow_angles.hpp"  // portable_sincos, portable_atan2, rotation_about
+#include "elbowcal/elbow_angles.hpp"  // rotation_about
+#include "elbowcal/portable_math.hpp"
 
 namespace elbowcal {
 
