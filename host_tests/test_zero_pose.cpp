@@ -185,16 +185,17 @@ TEST(ZeroPose, CapturesAfterHoldTimeAndAveragesTheStillPose) {
     const ZeroPoseStatus s = feed.still(*det);
     EXPECT_EQ(s.event, ZeroPoseEvent::captured) << "seed " << seed;
     ASSERT_TRUE(det->has_zero());
-    EXPECT_EQ(det->zero_pose().samples, 100U);
-    EXPECT_EQ(det->zero_pose().last_sample_index, 99U);
+    // The window less its newest 0.25 s (a motion's slow start must not reach the zero).
+    EXPECT_EQ(det->zero_pose().samples, 75U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, 74U);
     expect_zero_matches(det->zero_pose(), feed.pose);
     // Jitter 0.1 deg per axis: RMS angle ~0.17 deg.
     EXPECT_GT(det->zero_pose().rotation_spread_rad, 0.1 * kRadPerDeg);
     EXPECT_LT(det->zero_pose().rotation_spread_rad, 0.3 * kRadPerDeg);
     // The still run goes on: the zero is refined over the latest window.
     for (int i = 0; i < 50; ++i) EXPECT_EQ(feed.still(*det).event, ZeroPoseEvent::refined);
-    EXPECT_EQ(det->zero_pose().samples, 100U);
-    EXPECT_EQ(det->zero_pose().last_sample_index, 149U);
+    EXPECT_EQ(det->zero_pose().samples, 75U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, 124U);
     expect_zero_matches(det->zero_pose(), feed.pose);
   }
 }
@@ -219,7 +220,8 @@ TEST(ZeroPose, MotionBeforeHoldTimeRestarts) {
     EXPECT_GE(captured_at, 99) << "seed " << seed;
     EXPECT_LE(captured_at, 99 + lag) << "seed " << seed;
     ASSERT_TRUE(det->has_zero());
-    EXPECT_EQ(det->zero_pose().last_sample_index, static_cast<uint64_t>(80 + 50 + captured_at));
+    // The newest averaged sample: 25 before the capture (the window's newest 0.25 s is left out).
+    EXPECT_EQ(det->zero_pose().last_sample_index, static_cast<uint64_t>(80 + 50 + captured_at - lag));
     expect_zero_matches(det->zero_pose(), feed.pose);  // nothing of the first pose in it
   }
 }
@@ -249,7 +251,8 @@ TEST(ZeroPose, NaNSampleIsSkippedAndNotCounted) {
     }
     EXPECT_EQ(captured_at, 59) << "seed " << seed;  // 40 + 60 still samples, the NaN not among them
     ASSERT_TRUE(det->has_zero());
-    EXPECT_EQ(det->zero_pose().last_sample_index, 100U);
+    EXPECT_EQ(det->zero_pose().last_sample_index, 75U);  // 100 less the window's newest 25
+    EXPECT_EQ(det->zero_pose().samples, 75U);
     EXPECT_TRUE(det->zero_pose().r_upper_from_fore.allFinite());
     expect_zero_matches(det->zero_pose(), feed.pose);
   }
@@ -477,7 +480,7 @@ TEST(ZeroPose, AverageAgreesWithMarkleyEigenvectorAverage) {
       const Quat offset(test::angle_axis(one_sided, skew_axis));
       const Quat q = feed.pose.q_upper_from_fore() * offset * feed.small_rotation(feed.rel_noise_rad);
       const Eigen::Vector4d v(q.w(), q.x(), q.y(), q.z());
-      scatter += v * v.transpose();
+      if (i < 75) scatter += v * v.transpose();  // the zero leaves out the newest 25 samples
       const ZeroPoseStatus s =
           det->update(Vec3::Zero(), feed.pose.up_upper() * kGravity_m_s2, Vec3::Zero(),
                       feed.pose.up_fore() * kGravity_m_s2, q);
@@ -746,7 +749,7 @@ TEST(ZeroPose, ZeroPoseIsBitIdenticalAcrossPlatforms) {
   int r2 = 0;
   EXPECT_EQ(digest, zero_pose_digest(c2, r2));
   std::printf("zero-pose digest 0x%016llx\n", static_cast<unsigned long long>(digest));
-  EXPECT_EQ(digest, 0x59701273becff74aULL) << "the arithmetic differs from the reference platform's";
+  EXPECT_EQ(digest, 0x71cf310b7e8bfa8fULL) << "the arithmetic differs from the reference platform's";
 }
 
 TEST(ZeroPose, DefaultHoldIsHalfASecond) {
@@ -758,8 +761,8 @@ TEST(ZeroPose, DefaultHoldIsHalfASecond) {
       if (feed.still(*det).event == ZeroPoseEvent::captured) captured_at = i;
     }
     EXPECT_EQ(captured_at, 49) << "seed " << seed;
-    EXPECT_EQ(det->zero_pose().samples, 50U);
-    expect_zero_matches(det->zero_pose(), feed.pose, 0.07 * kRadPerDeg, 0.15 * kRadPerDeg);
+    EXPECT_EQ(det->zero_pose().samples, 25U);  // the 0.5 s window less its newest 0.25 s
+    expect_zero_matches(det->zero_pose(), feed.pose, 0.1 * kRadPerDeg, 0.2 * kRadPerDeg);
   }
 }
 
@@ -829,8 +832,8 @@ TEST(ZeroPose, RequestedCaptureTakesTheStillWindowOrTheSingleSample) {
   det->request_capture();
   ZeroPoseStatus s = feed.still(*det);
   EXPECT_EQ(s.event, ZeroPoseEvent::captured);
-  EXPECT_EQ(det->zero_pose().samples, 50U);  // the still window, refined while the rest lasts
-  expect_zero_matches(det->zero_pose(), feed.pose, 0.07 * kRadPerDeg, 0.15 * kRadPerDeg);
+  EXPECT_EQ(det->zero_pose().samples, 25U);  // the still window less its newest 0.25 s, refined
+  expect_zero_matches(det->zero_pose(), feed.pose, 0.1 * kRadPerDeg, 0.2 * kRadPerDeg);
   EXPECT_EQ(feed.still(*det).event, ZeroPoseEvent::refined);
 
   // In motion: the single sample of the request's tick.

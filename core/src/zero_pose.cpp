@@ -295,34 +295,51 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
 }
 
 void ZeroPoseDetector::write_zero() {
-  const double n = static_cast<double>(state_.window_count);
-  const double sum_norm = norm4(state_.q_sum);
+  // Once the window holds twice the short average, its newest gyro_average_time_s is left out: a
+  // motion's slow start can pass the still test for a moment, and the zero must not follow it.
+  Eigen::Vector4d q_sum = state_.q_sum;
+  Vec3 acc_upper_sum = state_.acc_upper_sum_m_s2;
+  Vec3 acc_fore_sum = state_.acc_fore_sum_m_s2;
+  uint32_t used = state_.window_count;
+  const uint32_t newest = coeffs_.gyro_average_samples;
+  if (state_.window_count >= 2 * newest) {
+    for (uint32_t i = 0; i < newest; ++i) {
+      const ZeroPoseState::StillSample& w =
+          state_.window[(state_.window_head + state_.window_count - 1 - i) % kZeroPoseMaxHoldSamples];
+      q_sum -= w.q_wxyz;
+      acc_upper_sum -= w.acc_upper_m_s2;
+      acc_fore_sum -= w.acc_fore_m_s2;
+    }
+    used -= newest;
+  }
+  const double n = static_cast<double>(used);
+  const double sum_norm = norm4(q_sum);
   if (!(sum_norm > 0.0) || !std::isfinite(sum_norm)) return;  // unreachable for aligned samples
-  Eigen::Vector4d mean = state_.q_sum / sum_norm;
+  Eigen::Vector4d mean = q_sum / sum_norm;
   if (mean(0) < 0.0) mean = -mean;
   ZeroPose& z = state_.zero;
   z.q_upper_from_fore = Quat(mean(0), mean(1), mean(2), mean(3));
   z.r_upper_from_fore = z.q_upper_from_fore.toRotationMatrix();
-  const Vec3 acc_upper = state_.acc_upper_sum_m_s2 / n;
-  const Vec3 acc_fore = state_.acc_fore_sum_m_s2 / n;
+  const Vec3 acc_upper = acc_upper_sum / n;
+  const Vec3 acc_fore = acc_fore_sum / n;
   z.acc_norm_upper_m_s2 = std::sqrt(sq3(acc_upper));
   z.acc_norm_fore_m_s2 = std::sqrt(sq3(acc_fore));
   if (z.acc_norm_upper_m_s2 > 0.0) z.acc_dir_upper = acc_upper / z.acc_norm_upper_m_s2;
   if (z.acc_norm_fore_m_s2 > 0.0) z.acc_dir_fore = acc_fore / z.acc_norm_fore_m_s2;
   // |sum q| / n is the mean of cos(angle_i / 2) about the mean; cos(x/2) ~ 1 - x^2/8.
   z.rotation_spread_rad = std::sqrt(std::max(0.0, 8.0 * (1.0 - sum_norm / n)));
-  const uint32_t newest = coeffs_.gyro_average_samples;
   if (state_.run_samples > newest && state_.run_samples < std::numeric_limits<uint32_t>::max()) {
     // The short ring holds exactly the run's newest samples here.
     const double settled = static_cast<double>(state_.run_samples - newest);
     z.gyro_bias_upper_rad_s = (state_.run_gyr_upper_sum_rad_s - state_.gyro_upper_sum_rad_s) / settled;
     z.gyro_bias_fore_rad_s = (state_.run_gyr_fore_sum_rad_s - state_.gyro_fore_sum_rad_s) / settled;
   } else {
-    z.gyro_bias_upper_rad_s = state_.gyr_upper_sum_rad_s / n;
-    z.gyro_bias_fore_rad_s = state_.gyr_fore_sum_rad_s / n;
+    const double all = static_cast<double>(state_.window_count);
+    z.gyro_bias_upper_rad_s = state_.gyr_upper_sum_rad_s / all;
+    z.gyro_bias_fore_rad_s = state_.gyr_fore_sum_rad_s / all;
   }
-  z.samples = state_.window_count;
-  z.last_sample_index = state_.sample_index - 1;
+  z.samples = used;
+  z.last_sample_index = state_.sample_index - 1 - (state_.window_count - used);
 }
 
 ZeroPoseStatus ZeroPoseDetector::make_status(StillCheck check, ZeroPoseEvent event) const {

@@ -134,7 +134,9 @@ struct ZeroPose {
   /// gyro bias [rad/s].
   Vec3 gyro_bias_upper_rad_s = Vec3::Zero();
   Vec3 gyro_bias_fore_rad_s = Vec3::Zero();
-  uint32_t samples = 0;                ///< samples averaged
+  /// Samples averaged: the window, less its newest gyro_average_time_s once it holds twice that
+  /// (a motion's slow start can pass the still test for a moment).
+  uint32_t samples = 0;
   uint64_t last_sample_index = 0;      ///< index (count of update() calls, from 0) of the newest one
 };
 
