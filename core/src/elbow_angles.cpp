@@ -59,14 +59,18 @@ inline double atan2_half_open(double y, double x) {
 
 }  // namespace
 
-Mat3 rotation_about(const Vec3& unit_axis, double angle_rad) {
-  double sin_t = 0.0;
-  double cos_t = 1.0;
-  portable_sincos(angle_rad, sin_t, cos_t);
+Mat3 rotation_about(const Vec3& unit_axis, double cos_t, double sin_t) {
   // Column j is Rot(axis, angle) e_j.
   Mat3 out;
   for (int j = 0; j < 3; ++j) out.col(j) = rotate_about(unit_axis, cos_t, sin_t, Vec3::Unit(j));
   return out;
+}
+
+Mat3 rotation_about(const Vec3& unit_axis, double angle_rad) {
+  double sin_t = 0.0;
+  double cos_t = 1.0;
+  portable_sincos(angle_rad, sin_t, cos_t);
+  return rotation_about(unit_axis, cos_t, sin_t);
 }
 
 ElbowAngleDecomposer::ElbowAngleDecomposer(const ElbowAngleParams& params) : params_(params) {

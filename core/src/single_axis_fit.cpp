@@ -204,6 +204,8 @@ void SingleAxisFit::fit() {
 
   state_.axis_upper = axis;
   state_.delta_rad = delta;
+  state_.delta_cos = c;
+  state_.delta_sin = s;
   state_.rms_rate_rad_s = std::sqrt(along / n);
   state_.residual_ratio = along > 0.0 ? std::sqrt(off_axis / along) : 1.0;
   state_.has_fit = true;
@@ -225,13 +227,13 @@ void SingleAxisFit::fit() {
 }
 
 Mat3 SingleAxisFit::upper_from_fore(const Quat& q_upper, const Quat& q_fore) const {
-  const Mat3 turn = rotation_about(Vec3::UnitZ(), state_.delta_rad);
+  const Mat3 turn = rotation_about(Vec3::UnitZ(), state_.delta_cos, state_.delta_sin);
   return transposed_times(q_upper.toRotationMatrix(), turn * q_fore.toRotationMatrix());
 }
 
 double SingleAxisFit::angle_rad(const Mat3& now, const Mat3& zero_raw, const Vec3& zero_up_upper,
                                 bool in_fore_frame) const {
-  const Mat3 zero = rotation_about(zero_up_upper, state_.delta_rad) * zero_raw;
+  const Mat3 zero = rotation_about(zero_up_upper, state_.delta_cos, state_.delta_sin) * zero_raw;
   const Quat d(in_fore_frame ? Mat3(zero.transpose() * now) : Mat3(now * zero.transpose()));
   const Vec3 axis = in_fore_frame ? Vec3(now.transpose() * state_.axis_upper) : state_.axis_upper;
   const double along = d.x() * axis(0) + d.y() * axis(1) + d.z() * axis(2);

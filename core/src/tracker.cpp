@@ -111,6 +111,9 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
   axis_alpha_ = params_.axis_smoothing_s > 0.0
                     ? std::clamp(sample_period_s(params_) / params_.axis_smoothing_s, 0.0, 1.0)
                     : 1.0;
+  double unused_sin = 0.0;
+  portable_sincos(params_.single_axis_pronation_max_tilt_deg * kRadPerDeg, unused_sin, single_axis_pronation_cos_);
+  portable_sincos(params_.single_axis_flexion_min_tilt_deg * kRadPerDeg, unused_sin, single_axis_flexion_cos_);
 }
 
 template <int kWindow>
@@ -421,7 +424,6 @@ void BasicElbowTracker<kWindow>::fit_single_axis(const RelativeOrientation& rela
 
 template <int kWindow>
 void BasicElbowTracker<kWindow>::write_single_axis_angle(TrackerOutput& out) {
-  single_axis_out_.active = false;
   if (!params_.enable_single_axis || state_.state == TrackerState::tracking || !state_.zero_pose_valid ||
       !single_axis_.has_fit()) {
     return;
@@ -429,40 +431,10 @@ void BasicElbowTracker<kWindow>::write_single_axis_angle(TrackerOutput& out) {
   const WindowSample& w = heading_.window_sample();
   const Mat3 now = single_axis_.upper_from_fore(w.q_upper, w.q_fore);
   SingleAxisOutputState& o = single_axis_out_;
-  // Until the kind is decided the flexion reading feeds the sign decision.
-  const double raw_rad = single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore, state_.zero_acc_dir_upper,
-                                                o.decided && o.is_pronation);
-  if (!o.decided) {
-    o.angle_sum_rad += raw_rad;
-    ++o.angle_count;
-    if (!single_axis_.converged()) return;
-    // Which DoF: the pronation axis is fixed in IMU2 and near the vertical there at the zero pose
-    // (a forearm pointing down); the flexion axis is fixed in IMU1 and near horizontal in both
-    // frames at the zero pose. Between the two bands the pose does not tell, and neither is given.
-    const Vec3& u = single_axis_.axis_upper();
-    const Vec3 u_fore = now.transpose() * u;
-    const double fore_tilt_cos = std::abs(u_fore.dot(state_.zero_acc_dir_fore));
-    const double upper_tilt_cos = std::abs(u.dot(state_.zero_acc_dir_upper));
-    double s = 0.0, pronation_cos = 1.0, flexion_cos = 0.0;
-    portable_sincos(params_.single_axis_pronation_max_tilt_deg * kRadPerDeg, s, pronation_cos);
-    portable_sincos(params_.single_axis_flexion_min_tilt_deg * kRadPerDeg, s, flexion_cos);
-    const bool pronation = fore_tilt_cos >= pronation_cos;
-    const bool flexion = fore_tilt_cos <= flexion_cos && upper_tilt_cos <= flexion_cos;
-    if (!pronation && !flexion) return;
-    o.is_pronation = pronation;
-    if (o.is_pronation) {
-      o.sign = u_fore.dot(state_.zero_acc_dir_fore) >= 0.0 ? 1.0 : -1.0;
-    } else {
-      const double mean_rad = o.angle_sum_rad / static_cast<double>(o.angle_count);
-      o.sign = std::abs(mean_rad) * kDegPerRad >= params_.flexion_sign_min_mean_deg && mean_rad < 0.0 ? -1.0 : 1.0;
-    }
-    o.decided = true;
-  }
+  if (!o.decided && !decide_single_axis_kind(now)) return;
   if (!single_axis_.converged()) return;
-  o.active = true;
-  const double angle_rad = o.is_pronation ? single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore,
-                                                                   state_.zero_acc_dir_upper, true)
-                                          : raw_rad;
+  const double angle_rad = single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore, state_.zero_acc_dir_upper,
+                                                  o.is_pronation);
   const double angle_deg = o.sign * angle_rad * kDegPerRad;
   out.state = TrackerState::tracking;
   out.angles_valid = true;
@@ -479,6 +451,34 @@ void BasicElbowTracker<kWindow>::write_single_axis_angle(TrackerOutput& out) {
     out.axes_valid = true;
     out.hold = HoldReason::pronation_not_observed;
   }
+}
+
+template <int kWindow>
+bool BasicElbowTracker<kWindow>::decide_single_axis_kind(const Mat3& now) {
+  // Until decided, the flexion reading feeds the flexion sign (the larger mean excursion).
+  SingleAxisOutputState& o = single_axis_out_;
+  o.angle_sum_rad += single_axis_.angle_rad(now, state_.zero_raw_upper_from_fore, state_.zero_acc_dir_upper, false);
+  ++o.angle_count;
+  if (!single_axis_.converged()) return false;
+  // Which DoF: the pronation axis is fixed in IMU2 and near the vertical there at the zero pose
+  // (a forearm pointing down); the flexion axis is fixed in IMU1 and near horizontal in both
+  // frames at the zero pose. Between the two bands the pose does not tell, and neither is given.
+  const Vec3& u = single_axis_.axis_upper();
+  const Vec3 u_fore = now.transpose() * u;
+  const double fore_tilt_cos = std::abs(u_fore.dot(state_.zero_acc_dir_fore));
+  const double upper_tilt_cos = std::abs(u.dot(state_.zero_acc_dir_upper));
+  const bool pronation = fore_tilt_cos >= single_axis_pronation_cos_;
+  const bool flexion = fore_tilt_cos <= single_axis_flexion_cos_ && upper_tilt_cos <= single_axis_flexion_cos_;
+  if (!pronation && !flexion) return false;
+  o.is_pronation = pronation;
+  if (o.is_pronation) {
+    o.sign = u_fore.dot(state_.zero_acc_dir_fore) >= 0.0 ? 1.0 : -1.0;
+  } else {
+    const double mean_rad = o.angle_sum_rad / static_cast<double>(o.angle_count);
+    o.sign = std::abs(mean_rad) * kDegPerRad >= params_.flexion_sign_min_mean_deg && mean_rad < 0.0 ? -1.0 : 1.0;
+  }
+  o.decided = true;
+  return true;
 }
 
 template class BasicElbowTracker<100>;

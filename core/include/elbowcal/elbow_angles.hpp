@@ -106,5 +106,7 @@ bool sign_pronation_axis_proximal(const Vec3& pronation_axis_fore, const Vec3& a
 
 /// Rotation matrix of a right-handed rotation by angle_rad about unit_axis (Rodrigues).
 Mat3 rotation_about(const Vec3& unit_axis, double angle_rad);
+/// The same from the angle's cosine and sine (no trigonometry).
+Mat3 rotation_about(const Vec3& unit_axis, double cos_angle, double sin_angle);
 
 }  // namespace elbowcal

@@ -94,6 +94,8 @@ struct SingleAxisFitState {
   bool has_fit = false;
   Vec3 axis_upper = Vec3::UnitX();  ///< u, IMU1 frame, sign kept continuous
   double delta_rad = 0.0;           ///< relative heading of the fit [rad]
+  double delta_cos = 1.0;           ///< cos and sin of delta_rad (the angle's rotations need no trig)
+  double delta_sin = 0.0;
   double rms_rate_rad_s = 0.0;      ///< RMS of w_r along u [rad/s]
   double residual_ratio = 1.0;      ///< RMS off-axis / RMS along u [1]
   int good_ticks = 0;               ///< consecutive ticks meeting every condition

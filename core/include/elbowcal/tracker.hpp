@@ -50,7 +50,6 @@ struct SingleAxisOutputState {
   double sign = 1.0;          ///< applied to the fit's axis [1]
   double angle_sum_rad = 0.0; ///< sum of the angle with the fit's own sign since motion (sign decision)
   uint64_t angle_count = 0;
-  bool active = false;        ///< this tick the single axis gives the angle
 };
 
 struct TrackerInternalState {
@@ -129,6 +128,7 @@ class BasicElbowTracker {
   void hand_over_heading(double t_s, const AxisFit& fit);
   void fit_single_axis(const RelativeOrientation& relative);
   void write_single_axis_angle(TrackerOutput& out);
+  bool decide_single_axis_kind(const Mat3& upper_from_fore_now);
   // Helpers.
   void update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
                     Vec3& pronation_out);
@@ -146,6 +146,8 @@ class BasicElbowTracker {
   TrackerSummary summary_;
   double carrying_alpha_ = 0.0;  ///< EMA coefficient from carrying_smoothing_s and the rate
   double axis_alpha_ = 1.0;      ///< EMA coefficient from axis_smoothing_s and the rate (1 = off)
+  double single_axis_pronation_cos_ = 1.0;  ///< cos(single_axis_pronation_max_tilt_deg) [1]
+  double single_axis_flexion_cos_ = 0.0;    ///< cos(single_axis_flexion_min_tilt_deg) [1]
 };
 
 extern template class BasicElbowTracker<100>;

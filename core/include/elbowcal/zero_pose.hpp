@@ -25,7 +25,8 @@
 // capture_now() takes the zero pose at once from what is still (the current window) or, when nothing
 // is, from the single current sample: an explicit zero-pose time for recordings made without a rest.
 //
-// Fixed-size state (kMaxHoldSamples ring), no heap, no exceptions, O(1) per tick.
+// Fixed-size state (kMaxHoldSamples ring), no heap, no exceptions; O(1) per tick, plus
+// O(gyro_average_samples <= 64) on the ticks that write the zero (its newest samples left out).
 #pragma once
 
 #include <array>
