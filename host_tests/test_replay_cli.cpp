@@ -143,7 +143,13 @@ class ReplayCli : public ::testing::Test {
     std::string err;
   };
 
-  static std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+  // Appended piecewise: GCC 12's aarch64 -O3 flags `"'" + std::string + "'"` with a false -Wrestrict.
+  static std::string q(const fs::path& p) {
+    std::string quoted(1, '\'');
+    quoted += p.string();
+    quoted += '\'';
+    return quoted;
+  }
 
   Result run(const std::string& args, const std::string& stdin_redirect = "</dev/null") {
     const fs::path out = dir_ / "stdout.txt";
