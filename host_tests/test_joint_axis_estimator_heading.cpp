@@ -146,6 +146,81 @@ TEST(JointAxisEstimatorHeading, RecoversLargeOffsetAtStartUpAndAfterAStep) {
   }
 }
 
+/// Steps until the multi-start search is over (-1: not within `max_ticks`), stepping on `arm`.
+template <class Est>
+long search_steps(Est& est, axis_synth::Arm& arm, long max_ticks) {
+  for (long k = 0; k < max_ticks; ++k) {
+    const auto s = arm.next();
+    est.push(s.gyr_upper_rad_s, s.gyr_fore_rad_s, s.q_upper, s.q_fore);
+    est.step();
+    if (est.has_estimate() && !est.searching()) return static_cast<long>(est.steps_total());
+  }
+  return -1;
+}
+
+TEST(JointAxisEstimatorHeading, SearchPruningEndsTheSearchSoonerOnTheSameAxes) {
+  // 18 starts (9 pairs x 2 headings), 12 steps each: 216 steps without pruning; keeping the best
+  // third after every 4 steps: 18 x 4 + 6 x 4 + 2 x 4 = 104. Both then find the same axes.
+  for (uint64_t seed : {1u, 2u, 3u, 4u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_offset_rad = 40.0 * kRadPerDeg;
+    axis_synth::Arm arm_pruned(cfg);
+    axis_synth::Arm arm_full(cfg);
+    JointAxisEstimatorParams full_params = heading_params();
+    full_params.search_prune_steps = 0;
+    auto pruned = std::make_unique<Estimator>(heading_params());
+    auto full = std::make_unique<Estimator>(full_params);
+    const long max_ticks = std::lround((cfg.rest_s + 20.0) * cfg.rate_hz);
+    EXPECT_EQ(search_steps(*pruned, arm_pruned, max_ticks), 104) << "seed " << seed;
+    EXPECT_EQ(search_steps(*full, arm_full, max_ticks), 216) << "seed " << seed;
+    bool any_nan = false;
+    feed(*pruned, arm_pruned, 10.0, any_nan);
+    feed(*full, arm_full, 10.0 - (216 - 104) / cfg.rate_hz, any_nan);  // the same time of the trial
+    EXPECT_LT(axis_error_deg(pruned->flexion_axis(), arm_pruned.flexion_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(pruned->pronation_axis(), arm_pruned.pronation_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(full->flexion_axis(), arm_full.flexion_axis()), 2.0) << "seed " << seed;
+    EXPECT_FALSE(any_nan);
+  }
+}
+
+TEST(JointAxisEstimatorHeading, ACorroboratedDeltaConvergesOnFewerMovingSamples) {
+  // heading_converge_min_moving_samples 400 vs heading_corroborated_min_moving_samples 150: with the
+  // same data, the corroborated window converges earlier, on the same axes.
+  int earlier = 0;
+  for (uint64_t seed : {1u, 2u, 3u, 4u}) {
+    axis_synth::Config cfg;
+    cfg.seed = seed;
+    cfg.heading_offset_rad = -25.0 * kRadPerDeg;
+    axis_synth::Arm arm_a(cfg);
+    axis_synth::Arm arm_b(cfg);
+    auto alone = std::make_unique<Estimator>(heading_params());
+    auto corroborated = std::make_unique<Estimator>(heading_params());
+    corroborated->set_heading_corroborated(true);
+    long t_alone = -1, t_corroborated = -1;
+    const long n = std::lround((cfg.rest_s + 15.0) * cfg.rate_hz);
+    for (long k = 0; k < n; ++k) {
+      const auto sa = arm_a.next();
+      const auto sb = arm_b.next();
+      alone->push(sa.gyr_upper_rad_s, sa.gyr_fore_rad_s, sa.q_upper, sa.q_fore);
+      alone->step();
+      corroborated->push(sb.gyr_upper_rad_s, sb.gyr_fore_rad_s, sb.q_upper, sb.q_fore);
+      corroborated->step();
+      if (t_alone < 0 && alone->converged()) t_alone = k;
+      if (t_corroborated < 0 && corroborated->converged()) t_corroborated = k;
+    }
+    ASSERT_GE(t_alone, 0) << "seed " << seed;
+    ASSERT_GE(t_corroborated, 0) << "seed " << seed;
+    EXPECT_LE(t_corroborated, t_alone) << "seed " << seed;
+    earlier += t_corroborated < t_alone ? 1 : 0;
+    EXPECT_LT(axis_error_deg(corroborated->flexion_axis(), arm_b.flexion_axis()), 2.0) << "seed " << seed;
+    EXPECT_LT(axis_error_deg(corroborated->pronation_axis(), arm_b.pronation_axis()), 2.0) << "seed " << seed;
+    std::printf("seed %llu: converged after %ld ticks alone, %ld corroborated\n",
+                static_cast<unsigned long long>(seed), t_alone, t_corroborated);
+  }
+  EXPECT_GE(earlier, 3);
+}
+
 TEST(JointAxisEstimatorHeading, ShortWindowsConvergeToo) {
   // The convergence gate asks for 400 moving samples (4 s at 100 Hz); a window that holds fewer
   // must still be able to converge (the gate is capped at 4/5 of the capacity), and on the right axes.

@@ -215,6 +215,43 @@ TEST(RelativeHeading, NoHandOverBeforeTracking) {
   EXPECT_EQ(heading.monitor().state().reference_ticks, 0u);  // restarted on every tick
 }
 
+/// auto, not yet tracking and the fit not converged: the window delta is h + `offset_rad(i)`. Returns
+/// the first tick on which delta is corroborated (-1: never).
+template <class Offset>
+int first_corroborated_tick(RelativeHeading& heading, int ticks, Offset offset_rad, double rating) {
+  for (int i = 0; i < ticks; ++i) {
+    const PairedSample s = still_sample(0.01 * i, true);
+    heading.update(s);
+    AxisFit fit = converged_fit(0.0, rating);
+    fit.converged = false;
+    fit.heading_window_rad = heading.state().mag_relative_heading_rad + offset_rad(i);
+    fit.heading_offset_rad = fit.heading_window_rad + 0.5;  // the smoothed delta lags: not compared
+    heading.relative_orientation(s, fit);
+    heading.update_handover(s.t_s, false, fit);
+    if (heading.heading_corroborated()) return i;
+  }
+  return -1;
+}
+
+TEST(RelativeHeading, MagnetometersAgreeingWithTheWindowsDeltaCorroborateItBeforeConvergence) {
+  RelativeHeading agreeing;
+  // corroborate_agree_s = 0.5 s at 100 Hz: the 50th rated agreeing tick, though nothing converged.
+  EXPECT_EQ(first_corroborated_tick(agreeing, 300, [](int) { return 0.01; }, 1.0), 49);
+  EXPECT_FALSE(agreeing.state().handed_over);  // corroboration is not the hand-over
+  // A rated disagreement (3 deg > handover_agree_deg) restarts the run.
+  RelativeHeading restarted;
+  EXPECT_EQ(first_corroborated_tick(restarted, 300, [](int i) { return i == 30 ? 3.0 * kRadPerDeg : 0.0; }, 1.0),
+            30 + 50);
+  // A field 3 deg off throughout, or an unrated delta, never corroborates.
+  RelativeHeading disturbed;
+  EXPECT_EQ(first_corroborated_tick(disturbed, 300, [](int) { return 3.0 * kRadPerDeg; }, 1.0), -1);
+  RelativeHeading unrated;
+  EXPECT_EQ(first_corroborated_tick(unrated, 300, [](int) { return 0.0; }, 0.2), -1);
+  // 6d has no magnetometers to corroborate with.
+  RelativeHeading six(params_for(HeadingMode::imu_6d));
+  EXPECT_EQ(first_corroborated_tick(six, 300, [](int) { return 0.0; }, 1.0), -1);
+}
+
 TEST(RelativeHeading, ADisturbedFieldHandsTheHeadingToTheConstraintAndPausesTheWindow) {
   // The simulator with a 40 deg field rotation at the forearm from 15 s; the fit has the true axes
   // (converged) and, in the start phase, the magnetometers' own relative heading as delta, so that

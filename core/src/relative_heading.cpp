@@ -204,11 +204,15 @@ HandoverStep RelativeHeading::update_handover(double t_s, bool tracking, const A
   // R1m^T R2m = R1^T Rz(h_f - h_u) R2: the magnetometers agree with the constraint when h = delta.
   const double disagreement_rad = wrap_pi(state_.mag_relative_heading_rad - fit.heading_offset_rad);
   state_.handover_disagreement_rad = std::isfinite(disagreement_rad) ? disagreement_rad : kPi;
+  const bool rated = state_.use_mag && fit.has_estimate && std::isfinite(fit.heading_rating) &&
+                     fit.heading_rating >= params_.handover_min_rating;
+  const bool agrees = std::abs(state_.handover_disagreement_rad) * kDegPerRad < params_.handover_agree_deg;
+  // The corroboration compares the window's own delta: the published one lags it by its 1 s low pass.
+  const double window_disagreement_rad = wrap_pi(state_.mag_relative_heading_rad - fit.heading_window_rad);
+  update_corroboration(fit, rated, std::abs(window_disagreement_rad) * kDegPerRad < params_.handover_agree_deg);
   const bool comparable = state_.use_mag && tracking && fit.converged;
-  const bool judged =
-      comparable && std::isfinite(fit.heading_rating) && fit.heading_rating >= params_.handover_min_rating;
-  const bool disagrees =
-      judged && std::abs(state_.handover_disagreement_rad) * kDegPerRad >= params_.handover_agree_deg;
+  const bool judged = comparable && rated;
+  const bool disagrees = judged && !agrees;
   if (!comparable || disagrees) {
     // Nothing to compare with yet, or a disagreement (a disturbed field, a 9D filter still
     // converging): start over, and anchor the monitor's gyro reference only on a confirmed field.
@@ -232,10 +236,24 @@ HandoverStep RelativeHeading::update_handover(double t_s, bool tracking, const A
   state_.handover_trust_ticks = params_.handover_trust_ticks;
   monitor_.arm_baseline();
   state_.start_phase = false;
+  state_.heading_corroborated = false;
   state_.heading_estimated = false;
   state_.handed_over = true;
   state_.handover_t_s = t_s;
   return step;
+}
+
+void RelativeHeading::update_corroboration(const AxisFit& fit, bool rated, bool agrees) {
+  // Before convergence too: two independent headings that agree for a while bound delta's error by
+  // the agreement tolerance, where the constraint alone needs 4 s of motion to trust its delta. A
+  // rated disagreement, or no estimate, breaks the run; an unrated tick (delta held) keeps it.
+  if (!fit.has_estimate || (rated && !agrees) || !state_.use_mag) {
+    state_.corroborate_ticks = 0;
+  } else if (rated) {
+    ++state_.corroborate_ticks;
+  }
+  state_.heading_corroborated =
+      static_cast<double>(state_.corroborate_ticks) * sample_period_s_ >= params_.corroborate_agree_s - 1e-9;
 }
 
 }  // namespace elbowcal

@@ -65,6 +65,7 @@ RelativeHeadingParams relative_heading_params(const TrackerParams& p, int window
   h.handover_agree_deg = p.handover_agree_deg;
   h.handover_agree_s = p.handover_agree_s;
   h.handover_min_rating = p.handover_min_rating;
+  h.corroborate_agree_s = p.corroborate_agree_s;
   h.handover_trust_ticks = static_cast<uint32_t>(window_samples);
   return h;
 }
@@ -83,6 +84,7 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   a.rest_hold_samples = scaled(a.rest_hold_samples, 3);
   a.min_moving_samples = scaled(a.min_moving_samples, 5);
   a.heading_converge_min_moving_samples = scaled(a.heading_converge_min_moving_samples, 10);
+  a.heading_corroborated_min_moving_samples = scaled(a.heading_corroborated_min_moving_samples, 10);
   a.converged_hold_steps = scaled(a.converged_hold_steps, 5);
   a.restart_after_steps = scaled(a.restart_after_steps, 100);
   a.restart_after_degenerate_ticks = scaled(a.restart_after_degenerate_ticks, 20);
@@ -246,6 +248,7 @@ HoldReason BasicElbowTracker<kWindow>::step_axis_window() {
   if (heading_.window_paused()) return HoldReason::field_disturbed;
   const WindowSample& w = heading_.window_sample();
   stepping_window().push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
+  stepping_window().set_heading_corroborated(heading_.heading_corroborated());
   const AxisStepReport step = stepping_window().step();
   return step.updated ? HoldReason::none : step.hold;
 }
@@ -260,6 +263,7 @@ AxisFit BasicElbowTracker<kWindow>::axis_fit() const {
   fit.pronation_axis_fore = estimator.pronation_axis();
   if (estimator.params().heading_mode == AxisHeadingMode::estimated) {
     fit.heading_offset_rad = estimator.heading_offset_rad();
+    fit.heading_window_rad = estimator.heading_window_rad();
     fit.heading_rating = estimator.heading_rating();
   }
   return fit;

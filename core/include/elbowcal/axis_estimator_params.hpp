@@ -71,6 +71,10 @@ struct JointAxisEstimatorParams {
   int num_starts = 9;
   /// Steps given to every start before the lowest-cost one is kept [steps]; default 12.
   int search_steps = 12;
+  /// Successive halving of the search: each time every start has had another this many steps, only
+  /// the lowest-cost third (rounded up) goes on [steps]; default 4, 0 disables. With 18 starts (6d)
+  /// the search ends after 104 steps instead of 216, with 9 (9d) after 48 instead of 108.
+  int search_prune_steps = 4;
   /// Restart the multi-start search when not converged after this many steps [steps]; 1500.
   int restart_after_steps = 1500;
   /// Restart the search after this many consecutive degenerate holds [ticks]; default 200.
@@ -96,6 +100,11 @@ struct JointAxisEstimatorParams {
   /// would then keep it. Capped at 4/5 of the window's capacity (a window shorter than 500 samples
   /// could otherwise never converge in 6D).
   int heading_converge_min_moving_samples = 400;
+  /// Heading estimated, delta corroborated by an independent source (auto's start phase: the
+  /// magnetometers agree with it, set_heading_corroborated()): moving samples needed instead
+  /// [samples], default 150 (1.5 s at 100 Hz; the fixed-heading 9d window converges after about
+  /// 2 s of motion). Capped at heading_converge_min_moving_samples' cap.
+  int heading_corroborated_min_moving_samples = 150;
 };
 
 /// The parameters with every field brought into its valid range for a window of window_samples
@@ -106,6 +115,7 @@ inline JointAxisEstimatorParams sanitised(JointAxisEstimatorParams p, int window
   if (p.min_samples < 16) p.min_samples = 16;
   if (p.min_samples > window_samples) p.min_samples = window_samples;
   if (p.search_steps < 1) p.search_steps = 1;
+  if (p.search_prune_steps < 0) p.search_prune_steps = 0;
   if (!(p.degenerate_sin_min > 1e-6)) p.degenerate_sin_min = 1e-6;
   if (p.num_heading_starts < 1) p.num_heading_starts = 1;
   if (p.num_heading_starts > 2) p.num_heading_starts = 2;

@@ -94,6 +94,7 @@ struct AxisPolicyState {
   std::array<Hypothesis, kMaxStarts> hypotheses{};
   int num_hypotheses = 1;      ///< hypotheses in use [1]; default 1
   int round_robin = 0;         ///< next hypothesis to step while searching [index]
+  int prune_rounds = 0;        ///< search: prunings so far (see search_prune_steps) [1]
   int best = 0;                ///< hypothesis shown [index]
   bool searching = true;       ///< multi-start search running
   int degenerate_ticks = 0;    ///< consecutive degenerate holds [ticks]
@@ -107,6 +108,8 @@ struct AxisPolicyState {
   double pronation_std_deg = 180.0;     ///< formal 1-sigma of the pronation axis [deg]; default 180
   int converged_run = 0;                ///< consecutive steps meeting the rule [steps]
   bool converged = false;               ///< see JointAxisEstimatorParams::converged_*
+  /// Input of the coming steps: an independent source agrees with delta (set_heading_corroborated).
+  bool heading_corroborated = false;
   HoldReason last_hold = HoldReason::window_filling;  ///< reason of the last hold
 };
 
@@ -116,6 +119,8 @@ struct AxisPolicyCoefficients {
   /// Moving samples a heading window needs before convergence: heading_converge_min_moving_samples,
   /// capped at 4/5 of the capacity so that every window size can converge [samples].
   int heading_converge_moving_samples = 0;
+  /// The same while delta is corroborated (heading_corroborated_min_moving_samples, capped alike).
+  int heading_corroborated_moving_samples = 0;
 };
 
 class AxisStepPolicy {
@@ -134,6 +139,8 @@ class AxisStepPolicy {
     }
     coefficients_.heading_converge_moving_samples =
         std::min(params_.heading_converge_min_moving_samples, window_samples * 4 / 5);
+    coefficients_.heading_corroborated_moving_samples =
+        std::min(params_.heading_corroborated_min_moving_samples, coefficients_.heading_converge_moving_samples);
   }
 
   const Params& params() const { return params_; }
@@ -141,6 +148,10 @@ class AxisStepPolicy {
   const AxisInformation& information() const { return information_; }
   bool estimating_heading() const { return params_.heading_mode == AxisHeadingMode::estimated; }
   Hypothesis& hypothesis(int index) { return state_.hypotheses[index]; }
+
+  /// Heading estimated: an independent source (the magnetometers) agrees with delta now, so that
+  /// fewer moving samples suffice for convergence (heading_corroborated_min_moving_samples).
+  void set_heading_corroborated(bool corroborated) { state_.heading_corroborated = corroborated; }
 
   /// Forget the estimate; the next motion starts a new multi-start search.
   void reset() {
@@ -376,6 +387,7 @@ class AxisStepPolicy {
     }
     state_.num_hypotheses = n;
     state_.round_robin = 0;
+    state_.prune_rounds = 0;
     state_.best = 0;
     state_.searching = n > 1;
     state_.degenerate_ticks = 0;
@@ -384,11 +396,33 @@ class AxisStepPolicy {
 
   void finish_search_if_done() {
     if (!state_.searching) return;
-    for (int i = 0; i < state_.num_hypotheses; ++i) {
-      if (state_.hypotheses[i].steps < params_.search_steps) return;
-    }
+    int fewest = params_.search_steps;
+    for (int i = 0; i < state_.num_hypotheses; ++i) fewest = std::min(fewest, state_.hypotheses[i].steps);
+    const int prune_at = (state_.prune_rounds + 1) * params_.search_prune_steps;
+    if (params_.search_prune_steps > 0 && fewest >= prune_at && fewest < params_.search_steps) prune_search();
+    if (fewest < params_.search_steps && state_.num_hypotheses > 1) return;
     state_.searching = false;
     state_.steps_since_search = 0;
+  }
+
+  // Keep the lowest-cost third of the starts (rounded up; a degenerate one counts as the worst), in
+  // their order, so that the rest of the search steps the promising ones more often.
+  void prune_search() {
+    ++state_.prune_rounds;
+    const int n = state_.num_hypotheses;
+    const int keep = (n + 2) / 3;
+    std::array<double, kMaxStarts> costs{};
+    for (int i = 0; i < n; ++i) costs[i] = state_.hypotheses[i].degenerate ? 1e300 : state_.hypotheses[i].cost;
+    int kept = 0;
+    for (int i = 0; i < n; ++i) {
+      // Rank of i: the starts cheaper than it, ties broken by index (deterministic).
+      int rank = 0;
+      for (int j = 0; j < n; ++j) rank += (costs[j] < costs[i] || (costs[j] == costs[i] && j < i)) ? 1 : 0;
+      if (rank < keep) state_.hypotheses[kept++] = state_.hypotheses[i];
+    }
+    state_.num_hypotheses = kept;
+    state_.round_robin = 0;
+    state_.best = 0;
   }
 
   // Axis prior (heading mode, after convergence): cost w_a |a - a_p|^2 + w_b |b - b_p|^2 with the
@@ -537,7 +571,7 @@ class AxisStepPolicy {
                       state_.pronation_std_deg < params_.converged_std_deg &&
                       state_.residual_ratio < params_.converged_residual_ratio_max &&
                       (!updated || moved_rad * kDegPerRad < params_.converged_step_deg) &&
-                      (!estimating_heading() || ev.moving_samples >= coefficients_.heading_converge_moving_samples);
+                      (!estimating_heading() || ev.moving_samples >= heading_moving_samples_needed());
     state_.converged_run = good ? state_.converged_run + 1 : 0;
     const bool was_converged = state_.converged;
     if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
@@ -551,6 +585,11 @@ class AxisStepPolicy {
       state_.converged_run = 0;
     }
     if (!state_.converged && state_.steps_since_search >= params_.restart_after_steps) start_search(true);
+  }
+
+  int heading_moving_samples_needed() const {
+    return state_.heading_corroborated ? coefficients_.heading_corroborated_moving_samples
+                                       : coefficients_.heading_converge_moving_samples;
   }
 
   // Low pass of the window heading (first order, alpha = dt / (tau + dt), on the unit circle), only

@@ -104,6 +104,9 @@ class JointAxisEstimator {
     return policy_.finish_step(ev, report, reason, moved_rad);
   }
 
+  /// Heading estimated: an independent source agrees with delta (see AxisStepPolicy).
+  void set_heading_corroborated(bool corroborated) { policy_.set_heading_corroborated(corroborated); }
+
   /// Unit flexion axis in IMU1 coordinates (sign arbitrary). e_x before the first estimate.
   const Vec3& flexion_axis() const { return policy_.state().flexion_axis; }
   /// Unit pronation axis in IMU2 coordinates (sign arbitrary). e_y before the first estimate.

@@ -37,6 +37,11 @@ struct RelativeHeadingParams {
   /// for at most this many of its stepping ticks before that window converges [ticks], default 500
   /// (the tracker passes its window length M).
   uint32_t handover_trust_ticks = 500;
+  /// auto's start phase: the magnetometers corroborate the constraint's delta once they agree with
+  /// it (within handover_agree_deg, on ticks rated handover_min_rating) for this long in a row [s],
+  /// default 0.5; the window may then converge on fewer moving samples
+  /// (JointAxisEstimatorParams::heading_corroborated_min_moving_samples).
+  double corroborate_agree_s = 0.5;
 };
 
 /// What the heading needs from the stepping axis window after its step.
@@ -47,6 +52,7 @@ struct AxisFit {
   Vec3 pronation_axis_fore = Vec3::UnitX();  ///< unit, IMU2, unsmoothed estimator axis
   double heading_offset_rad = 0.0;  ///< windows that estimate delta: its output estimate [rad]; else 0
   double heading_rating = 0.0;      ///< windows that estimate delta: its rating [1] (may be NaN); else 0
+  double heading_window_rad = 0.0;  ///< windows that estimate delta: the unsmoothed window delta [rad]; else 0
 };
 
 /// One sample for an axis window: the rates the filters integrated and the orientations at the
@@ -100,6 +106,8 @@ struct RelativeHeadingState {
   Quat q_upper_from_fore = Quat::Identity();  ///< q_upper^-1 q_fore, delta = 0
   double mag_relative_heading_rad = 0.0;  ///< auto: h, the 9D frames' relative heading against the 6D ones [rad]
   uint32_t handover_agree_ticks = 0;      ///< start phase: rated ticks of agreement so far
+  uint32_t corroborate_ticks = 0;         ///< start phase: consecutive rated ticks of agreement, any state
+  bool heading_corroborated = false;      ///< start phase: corroborate_ticks reached corroborate_agree_s
   uint32_t handover_trust_ticks = 0;      ///< after the hand-over: see RelativeHeadingParams
   double handover_disagreement_rad = 0.0; ///< start phase: wrap(h - delta) [rad]
   bool handed_over = false;
@@ -137,6 +145,9 @@ class RelativeHeading {
   /// R's heading over after handover_agree_s of it. No-op outside the start phase.
   HandoverStep update_handover(double t_s, bool tracking, const AxisFit& fit);
 
+  /// auto's start phase: the magnetometers have agreed with the constraint's delta for
+  /// corroborate_agree_s in a row, up to the last tick (any tracker state). False elsewhere.
+  bool heading_corroborated() const { return state_.heading_corroborated; }
   /// The stepping window fits delta (6d, auto's start phase); else the fixed-delta one steps.
   bool heading_estimated() const { return state_.heading_estimated; }
   /// Where R's heading came from on the last tick (a skipped sample reports this).
@@ -157,6 +168,7 @@ class RelativeHeading {
   void update_filters(const PairedSample& sample);
   void update_window_samples(const PairedSample& sample);
   void update_monitor(const PairedSample& sample, const AxisFit& fit);
+  void update_corroboration(const AxisFit& fit, bool judged, bool agrees);
 
   RelativeHeadingParams params_;
   double sample_period_s_ = 0.01;  ///< 1 / sample_rate_hz [s]

@@ -135,6 +135,9 @@ struct TrackerParams {
   double handover_agree_s = 5.0;
   /// auto, start phase: delta rating for a tick to count towards (or against) the agreement [1], default 0.5.
   double handover_min_rating = 0.5;
+  /// auto, start phase: agreement in a row that corroborates delta, so that the window converges on
+  /// fewer moving samples (the first angle about 2 s earlier) [s], default 0.5 (RelativeHeadingParams).
+  double corroborate_agree_s = 0.5;
   /// The four orientation filters' parameters (default: OrientationFilterParams' defaults).
   OrientationFilterParams filter{};
 };
