@@ -105,6 +105,30 @@ class Feed {
     return s;
   }
 
+  // n samples of the whole arm turning about the vertical at a varying rate around rate_rad_s, the
+  // joint held (or flexing about the upper arm's x axis at joint_rate_rad_s), with accelerations.
+  ZeroPoseStatus turn_together(ZeroPoseDetector& det, int n, double rate_rad_s, double joint_rate_rad_s = 0.0) {
+    ZeroPoseStatus s;
+    for (int i = 0; i < n; ++i) {
+      const double phase = 2.0 * kPi * static_cast<double>(i) / 100.0;
+      const Vec3 w_earth = Vec3::UnitZ() * (rate_rad_s * (0.7 + 0.3 * test::portable_sin(phase)));
+      const Mat3 turn = rotation_vector(w_earth * kDt);
+      const Vec3 w_joint_upper = Vec3::UnitX() * joint_rate_rad_s;  // forearm relative to upper arm
+      pose.r_upper_to_earth = turn * pose.r_upper_to_earth;
+      // R1' = T R1, R2' = R1' Rx R1^T R2 = R1' Rx R1'^T T R2 (R(1<-2) turned by Rx in IMU1).
+      pose.r_fore_to_earth = pose.r_upper_to_earth * rotation_vector(w_joint_upper * kDt) *
+                             pose.r_upper_to_earth.transpose() * turn * pose.r_fore_to_earth;
+      const Vec3 w1 = pose.r_upper_to_earth.transpose() * w_earth;
+      const Vec3 w2 = pose.r_fore_to_earth.transpose() * (w_earth + pose.r_upper_to_earth * w_joint_upper);
+      s = det.update(w1 + bias_upper_ + noise3(gyro_noise_rad_s),
+                     pose.up_upper() * kGravity_m_s2 + noise3(1.0) + noise3(acc_noise_m_s2),
+                     w2 + bias_fore_ + noise3(gyro_noise_rad_s),
+                     pose.up_fore() * kGravity_m_s2 + noise3(1.0) + noise3(acc_noise_m_s2),
+                     pose.q_upper_from_fore() * small_rotation(rel_noise_rad));
+    }
+    return s;
+  }
+
   // Sequenced, the last component first (x86-64's argument order; test_portable_inputs.hpp).
   Vec3 normal3() {
     const double z = normal();
@@ -860,6 +884,52 @@ TEST(ZeroPose, UpdateDoesNotAllocateAndResetForgets) {
   det->reset();
   EXPECT_FALSE(det->has_zero());
   EXPECT_EQ(det->state().window_count, 0U);
+}
+
+TEST(ZeroPose, JointModeTakesTheZeroWhileTheArmTurnsAsAWhole) {
+  ZeroPoseParams joint_params;
+  joint_params.joint_only = true;
+  for (uint64_t seed : {1u, 2u, 3u, 4u}) {
+    Feed feed(seed, 3.0 * kRadPerDeg);  // biased gyros: a bias difference is still
+    ZeroPoseDetector segments;
+    ZeroPoseDetector joint(joint_params);
+    const Quat held = feed.pose.q_upper_from_fore();
+    int segments_captures = 0;
+    int joint_capture_sample = -1;
+    for (int i = 0; i < 150; ++i) {
+      Feed copy = feed;  // the same samples for both detectors
+      const ZeroPoseStatus a = feed.turn_together(segments, 1, 40.0 * kRadPerDeg);
+      const ZeroPoseStatus b = copy.turn_together(joint, 1, 40.0 * kRadPerDeg);
+      segments_captures += a.event == ZeroPoseEvent::captured ? 1 : 0;
+      if (b.event == ZeroPoseEvent::captured && joint_capture_sample < 0) joint_capture_sample = i;
+    }
+    EXPECT_EQ(segments_captures, 0) << "seed " << seed;  // the segments move: not still
+    EXPECT_EQ(joint_capture_sample, 49) << "seed " << seed;  // 0.5 s of a held joint
+    ASSERT_TRUE(joint.has_zero());
+    EXPECT_LT(rotation_angle(joint.zero_pose().q_upper_from_fore, held), 0.05 * kRadPerDeg) << "seed " << seed;
+    EXPECT_FALSE(joint.zero_pose().gyro_bias_valid);
+    EXPECT_EQ(joint.zero_pose().gyro_bias_upper_rad_s, Vec3::Zero());
+    EXPECT_TRUE(segments.zero_pose().gyro_bias_valid);
+  }
+}
+
+TEST(ZeroPose, JointModeRejectsAJointThatMovesSlowlyOrAtAll) {
+  ZeroPoseParams joint_params;
+  joint_params.joint_only = true;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    // 3 deg/s of flexion while the arm turns: a steady relative rate, which the rate test takes for a
+    // bias difference; R(1<-2) drifts 0.5 deg in 0.17 s, so no 0.5 s run.
+    Feed slow(seed);
+    ZeroPoseDetector joint_slow(joint_params);
+    slow.turn_together(joint_slow, 300, 40.0 * kRadPerDeg, 3.0 * kRadPerDeg);
+    EXPECT_FALSE(joint_slow.has_zero()) << "seed " << seed;
+    // 30 deg/s of flexion: not still at all.
+    Feed fast(seed);
+    ZeroPoseDetector joint_fast(joint_params);
+    const ZeroPoseStatus s = fast.turn_together(joint_fast, 300, 40.0 * kRadPerDeg, 30.0 * kRadPerDeg);
+    EXPECT_FALSE(joint_fast.has_zero()) << "seed " << seed;
+    EXPECT_TRUE(s.check == StillCheck::joint_rotating || s.check == StillCheck::relative_rotation_changing);
+  }
 }
 
 }  // namespace

@@ -639,7 +639,8 @@ void Replay::print_summary() const {
   std::string zero = "  zero pose:        ";
   if (s.zero_pose_taken) {
     zero += "t = " + fmt("%.3f", s.zero_pose_t_s) + " s" +
-            (std::isfinite(opt_.zero_at_t_s) ? " (--zero-at " + fmt("%.3f", opt_.zero_at_t_s) + " s)" : "");
+            (std::isfinite(opt_.zero_at_t_s) ? " (--zero-at " + fmt("%.3f", opt_.zero_at_t_s) + " s)" : "") +
+            (s.zero_pose_joint_still ? " (the joint still while the arm moved: no gyro bias taken from it)" : "");
   } else if (std::isfinite(opt_.zero_at_t_s)) {
     zero += "not taken: --zero-at " + fmt("%.3f", opt_.zero_at_t_s) + " s is past the recording's end";
   } else {
@@ -772,6 +773,7 @@ std::string Replay::summary_json() const {
   j.string("side_source", side_origin_);
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
+  j.boolean("zero_pose_joint_still", s.zero_pose_joint_still);
   j.boolean("motion_started", s.motion_started);
   j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
   j.boolean("converged", s.converged);

@@ -56,6 +56,12 @@ ZeroPoseParams zero_pose_params(const TrackerParams& p) {
   return z;
 }
 
+ZeroPoseParams joint_zero_pose_params(const TrackerParams& p) {
+  ZeroPoseParams z = zero_pose_params(p);
+  z.joint_only = true;
+  return z;
+}
+
 RelativeHeadingParams relative_heading_params(const TrackerParams& p, int window_samples) {
   RelativeHeadingParams h;
   h.sample_rate_hz = p.sample_rate_hz;
@@ -105,6 +111,7 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
     : params_(params),
       heading_(relative_heading_params(params, kWindow)),
       zero_pose_(zero_pose_params(params)),
+      joint_zero_pose_(joint_zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
       estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
       single_axis_(single_axis_params(params)) {
@@ -119,7 +126,10 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
 }
 
 template <int kWindow>
-void BasicElbowTracker<kWindow>::request_rezero() { zero_pose_.request_rezero(); }
+void BasicElbowTracker<kWindow>::request_rezero() {
+  zero_pose_.request_rezero();
+  state_.zero_from_joint = false;  // the re-zero is the segments' rest: their detector's next capture
+}
 
 template <int kWindow>
 void BasicElbowTracker<kWindow>::update_signs(const Vec3& flexion_raw, const Vec3& pronation_raw, Vec3& flexion_out,
@@ -278,27 +288,60 @@ void BasicElbowTracker<kWindow>::update_zero_pose(const PairedSample& sample, co
   const ZeroPoseStatus zero_status =
       zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
                         sample.fore.acc_m_s2, heading_.upper_from_fore_unturned());
-  if (zero_status.event != ZeroPoseEvent::none) {
-    const ZeroPose& zero = zero_pose_.zero_pose();
-    heading_.seed_gyro_bias(zero.gyro_bias_upper_rad_s, zero.gyro_bias_fore_rad_s);
-    state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
-    state_.zero_upper_from_fore = zero.r_upper_from_fore;
-    state_.zero_acc_dir_fore = zero.acc_dir_fore;
-    state_.zero_acc_dir_upper = zero.acc_dir_upper;
-    state_.zero_heading_known = false;
-    state_.zero_heading_cos_sum = 0.0;
-    state_.zero_heading_sin_sum = 0.0;
-    state_.zero_pose_valid = true;
-    summary_.zero_pose_taken = true;
-    if (zero_status.event == ZeroPoseEvent::captured) summary_.zero_pose_t_s = sample.t_s;
-    if (state_.state == TrackerState::zeroing) state_.state = TrackerState::calibrating;
+  // A joint-still zero stays until a re-zero (the segments' first rest does not replace it).
+  if (zero_status.event != ZeroPoseEvent::none && !state_.zero_from_joint) {
+    take_zero_pose(zero_pose_.zero_pose(), zero_status.event, sample.t_s);
   }
-  if (state_.zero_pose_valid && !summary_.motion_started &&
-      (zero_status.check == StillCheck::upper_rotating || zero_status.check == StillCheck::fore_rotating)) {
+  // Motion onset: the segments' first motion; after a joint-still zero (the arm moved already), the
+  // joint's, while its detector still runs.
+  const StillCheck joint_check = update_joint_zero_pose(sample, zero_status);
+  const bool moving = (state_.zero_from_joint && joint_check != StillCheck::bad_sample)
+                          ? joint_check == StillCheck::joint_rotating
+                          : (zero_status.check == StillCheck::upper_rotating ||
+                             zero_status.check == StillCheck::fore_rotating);
+  if (state_.zero_pose_valid && !summary_.motion_started && moving) {
     summary_.motion_started = true;
     summary_.motion_onset_t_s = sample.t_s;
   }
   if (state_.zero_pose_valid && !state_.zero_heading_known) apply_heading_to_zero_pose(sample.t_s, relative);
+}
+
+template <int kWindow>
+StillCheck BasicElbowTracker<kWindow>::update_joint_zero_pose(const PairedSample& sample,
+                                                             const ZeroPoseStatus& segments) {
+  // Only until the segments' first zero pose, and only where the segments are not resting together
+  // (their zero, with its gyro bias, is preferred). Returns the joint detector's check (bad_sample
+  // when it did not run).
+  const bool active = params_.zero_pose_joint_still && !std::isfinite(params_.zero_at_t_s) &&
+                      !zero_pose_.has_zero() && (!state_.zero_pose_valid || state_.zero_from_joint);
+  if (!active) return StillCheck::bad_sample;
+  const ZeroPoseStatus joint =
+      joint_zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
+                              sample.fore.acc_m_s2, heading_.upper_from_fore_unturned());
+  const bool take = joint.event == ZeroPoseEvent::captured ? segments.run_samples == 0
+                                                           : joint.event == ZeroPoseEvent::refined && state_.zero_from_joint;
+  if (take) {
+    take_zero_pose(joint_zero_pose_.zero_pose(), joint.event, sample.t_s);
+    state_.zero_from_joint = true;
+    summary_.zero_pose_joint_still = true;
+  }
+  return joint.check;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::take_zero_pose(const ZeroPose& zero, ZeroPoseEvent event, double t_s) {
+  if (zero.gyro_bias_valid) heading_.seed_gyro_bias(zero.gyro_bias_upper_rad_s, zero.gyro_bias_fore_rad_s);
+  state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
+  state_.zero_upper_from_fore = zero.r_upper_from_fore;
+  state_.zero_acc_dir_fore = zero.acc_dir_fore;
+  state_.zero_acc_dir_upper = zero.acc_dir_upper;
+  state_.zero_heading_known = false;
+  state_.zero_heading_cos_sum = 0.0;
+  state_.zero_heading_sin_sum = 0.0;
+  state_.zero_pose_valid = true;
+  summary_.zero_pose_taken = true;
+  if (event == ZeroPoseEvent::captured) summary_.zero_pose_t_s = t_s;
+  if (state_.state == TrackerState::zeroing) state_.state = TrackerState::calibrating;
 }
 
 template <int kWindow>

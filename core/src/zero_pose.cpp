@@ -47,6 +47,7 @@ const char* to_string(StillCheck c) {
     case StillCheck::upper_acc_changing: return "upper_acc_changing";
     case StillCheck::fore_acc_changing: return "fore_acc_changing";
     case StillCheck::relative_rotation_changing: return "relative_rotation_changing";
+    case StillCheck::joint_rotating: return "joint_rotating";
   }
   return "?";
 }
@@ -87,7 +88,9 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   coeffs_.gyro_average_samples =
       samples_in(params_.gyro_average_time_s, params_.sample_rate_hz, kZeroPoseMaxGyroAverageSamples);
   coeffs_.gyro_threshold_sq = params_.gyro_still_threshold_rad_s * params_.gyro_still_threshold_rad_s;
-  coeffs_.gyro_bias_limit_rad_s = params_.gyro_bias_allowance_rad_s + params_.gyro_still_threshold_rad_s;
+  // Joint mode: w_r's constant part is -b1 + R b2, up to twice one gyro's bias.
+  coeffs_.gyro_bias_limit_rad_s = (params_.joint_only ? 2.0 : 1.0) * params_.gyro_bias_allowance_rad_s +
+                                  params_.gyro_still_threshold_rad_s;
   coeffs_.gyro_spike_threshold_sq =
       params_.gyro_spike_threshold_rad_s * params_.gyro_spike_threshold_rad_s;
   coeffs_.acc_deviation_threshold_sq =
@@ -100,6 +103,7 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   portable_sincos(0.5 * params_.rotation_deviation_threshold_rad, sin_unused,
                   coeffs_.rotation_min_abs_dot);  // libm's cos differs across platforms
   portable_sincos(params_.acc_tilt_threshold_rad, sin_unused, coeffs_.acc_tilt_min_cos);
+  portable_sincos(0.5 * params_.acc_tilt_threshold_rad, sin_unused, coeffs_.rotation_drift_min_abs_dot);
 }
 
 void ZeroPoseDetector::clear_run() {
@@ -112,6 +116,7 @@ void ZeroPoseDetector::clear_run() {
   state_.gyr_fore_sum_rad_s.setZero();
   state_.run_start_acc_upper_sum_m_s2.setZero();
   state_.run_start_acc_fore_sum_m_s2.setZero();
+  state_.run_start_q_sum.setZero();
   state_.run_gyr_upper_sum_rad_s.setZero();
   state_.run_gyr_fore_sum_rad_s.setZero();
   state_.run_samples = 0;
@@ -232,12 +237,25 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
       acc_tilted(state_.short_acc_fore_sum_m_s2, state_.run_start_acc_fore_sum_m_s2)) {
     return StillCheck::fore_acc_changing;
   }
+  return rotation_moved(q) ? StillCheck::relative_rotation_changing : StillCheck::still;
+}
+
+bool ZeroPoseDetector::rotation_moved(const Eigen::Vector4d& q) const {
   // |q . mean| = cos(angle/2) between the two rotations; the aligned window sum is never near zero.
   const double sum_norm = norm4(state_.q_sum);
-  if (!(std::fabs(dot4(q, state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) {
-    return StillCheck::relative_rotation_changing;
+  if (!(std::fabs(dot4(q, state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) return true;
+  if (!params_.joint_only || state_.run_samples < coeffs_.gyro_average_samples) return false;
+  const double start_norm = norm4(state_.run_start_q_sum);
+  return !(std::fabs(dot4(q, state_.run_start_q_sum)) >= coeffs_.rotation_drift_min_abs_dot * start_norm);
+}
+
+StillCheck ZeroPoseDetector::classify_joint(const Vec3& relative_rate, const Eigen::Vector4d& q) const {
+  // The sample is already in the short ring, as the upper slot (the fore slot holds zeros).
+  if (gyro_changing(relative_rate, state_.gyro_upper_sum_rad_s, state_.gyr_upper_sum_rad_s)) {
+    return StillCheck::joint_rotating;
   }
-  return StillCheck::still;
+  if (state_.window_count == 0) return StillCheck::still;
+  return rotation_moved(q) ? StillCheck::relative_rotation_changing : StillCheck::still;
 }
 
 void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_upper,
@@ -250,6 +268,7 @@ void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_uppe
   state_.run_gyr_fore_sum_rad_s += gyr_fore;
   // q and -q are the same rotation: align to the window before summing, or the mean cancels.
   const Eigen::Vector4d aligned = (state_.window_count > 0 && dot4(q, state_.q_sum) < 0.0) ? -q : q;
+  if (state_.run_samples < coeffs_.gyro_average_samples) state_.run_start_q_sum += aligned;
   if (state_.window_count >= coeffs_.hold_samples) {
     const ZeroPoseState::StillSample& oldest = state_.window[state_.window_head];
     state_.q_sum -= oldest.q_wxyz;
@@ -328,7 +347,11 @@ void ZeroPoseDetector::write_zero() {
   if (z.acc_norm_fore_m_s2 > 0.0) z.acc_dir_fore = acc_fore / z.acc_norm_fore_m_s2;
   // |sum q| / n is the mean of cos(angle_i / 2) about the mean; cos(x/2) ~ 1 - x^2/8.
   z.rotation_spread_rad = std::sqrt(std::max(0.0, 8.0 * (1.0 - sum_norm / n)));
-  if (state_.run_samples > newest && state_.run_samples < std::numeric_limits<uint32_t>::max()) {
+  z.gyro_bias_valid = !params_.joint_only;
+  if (params_.joint_only) {
+    z.gyro_bias_upper_rad_s.setZero();
+    z.gyro_bias_fore_rad_s.setZero();
+  } else if (state_.run_samples > newest && state_.run_samples < std::numeric_limits<uint32_t>::max()) {
     // The short ring holds exactly the run's newest samples here.
     const double settled = static_cast<double>(state_.run_samples - newest);
     z.gyro_bias_upper_rad_s = (state_.run_gyr_upper_sum_rad_s - state_.gyro_upper_sum_rad_s) / settled;
@@ -375,10 +398,15 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
   }
   state_.consecutive_bad_samples = 0;
   q /= q_norm;
-  push_gyro(gyr_upper_rad_s, gyr_fore_rad_s, acc_upper_m_s2, acc_fore_m_s2);
+  // Joint mode: the gyro rings and sums carry w_r = -w1 + R(1<-2) w2 in the upper slot.
+  const Vec3 relative_rate =
+      params_.joint_only ? Vec3(Quat(q(0), q(1), q(2), q(3)) * gyr_fore_rad_s - gyr_upper_rad_s) : Vec3::Zero();
+  const Vec3& gyr_upper = params_.joint_only ? relative_rate : gyr_upper_rad_s;
+  const Vec3 gyr_fore = params_.joint_only ? Vec3::Zero() : gyr_fore_rad_s;
+  push_gyro(gyr_upper, gyr_fore, acc_upper_m_s2, acc_fore_m_s2);
 
-  const StillCheck check =
-      classify(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);
+  const StillCheck check = params_.joint_only ? classify_joint(relative_rate, q)
+                                              : classify(gyr_upper_rad_s, acc_upper_m_s2, gyr_fore_rad_s, acc_fore_m_s2, q);
   const bool still_by_itself = check == StillCheck::still || check == StillCheck::upper_acc_changing ||
                                check == StillCheck::fore_acc_changing ||
                                check == StillCheck::relative_rotation_changing;
@@ -386,7 +414,7 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
   // ends, unless a capture was requested, which then takes this sample alone.
   if (check != StillCheck::still) clear_run();
   if (still_by_itself || state_.capture_requested) {
-    push_still(q, acc_upper_m_s2, acc_fore_m_s2, gyr_upper_rad_s, gyr_fore_rad_s);
+    push_still(q, acc_upper_m_s2, acc_fore_m_s2, gyr_upper, gyr_fore);
   }
   return make_status(check, capture_or_refine());
 }

@@ -30,6 +30,7 @@ struct TrackerSummary {
   uint64_t skipped_samples = 0;      ///< NaN/Inf or otherwise rejected inputs
   bool zero_pose_taken = false;
   double zero_pose_t_s = 0.0;        ///< time the (latest) zero pose was captured
+  bool zero_pose_joint_still = false;///< the zero pose came from a stretch in which only the joint was still
   bool motion_started = false;
   double motion_onset_t_s = 0.0;     ///< first motion after the first zero pose
   bool converged = false;
@@ -66,6 +67,7 @@ struct TrackerInternalState {
   double carrying_abs_smoothed_rad = 0.0;
   bool zero_pose_valid = false;
   bool zero_at_requested = false;  ///< TrackerParams::zero_at_t_s has been reached
+  bool zero_from_joint = false;    ///< the zero in use came from the joint-still detector
   Mat3 zero_upper_from_fore = Mat3::Identity();
   Vec3 zero_acc_dir_fore = Vec3::UnitZ();
   Mat3 zero_raw_upper_from_fore = Mat3::Identity();  ///< R1^T R2 at the zero pose (delta = 0)
@@ -121,6 +123,8 @@ class BasicElbowTracker {
   AxisFit axis_fit() const;
   void update_zero_pose(const PairedSample& sample, const RelativeOrientation& relative);
   void apply_heading_to_zero_pose(double t_s, const RelativeOrientation& relative);
+  StillCheck update_joint_zero_pose(const PairedSample& sample, const ZeroPoseStatus& segments);
+  void take_zero_pose(const ZeroPose& zero, ZeroPoseEvent event, double t_s);
   void update_output_axes(TrackerOutput& out);
   bool decompose_angles(const RelativeOrientation& relative, const TrackerOutput& out, ElbowAngles& angles);
   void update_state(double t_s, TrackerOutput& out, ElbowAngles& angles);
@@ -137,6 +141,7 @@ class BasicElbowTracker {
   TrackerParams params_;
   RelativeHeading heading_;          ///< the filters and R(1<-2)'s heading (6d, 9d, auto)
   ZeroPoseDetector zero_pose_;
+  ZeroPoseDetector joint_zero_pose_;  ///< joint-only stillness, until the first zero pose
   AxisEstimator estimator_fixed_;    ///< delta = 0 (trust the magnetometers)
   AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
   SingleAxisFit single_axis_;        ///< one-axis motion: the axis the 2-DoF fit cannot give

@@ -99,6 +99,10 @@ struct TrackerParams {
   /// refined while the rest lasts) or from that single sample. NaN (default): the first still
   /// stretch of the zero-pose hold time, found by itself.
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();
+  /// Before any zero pose, also accept a still stretch of the joint alone (the arm turning or moving
+  /// as a whole, the elbow held: ZeroPoseParams::joint_only) when the segments are not resting
+  /// together at that moment; its zero seeds no gyro bias. Default true.
+  bool zero_pose_joint_still = true;
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
   double flexion_sign_min_mean_deg = 5.0;

@@ -22,6 +22,14 @@
 // mean of the latest hold_samples (optional), so a filter that is still settling at the start does not
 // bias the zero. Once the run ends the zero is fixed until the next request_rezero().
 //
+// Joint mode (joint_only): only the joint must be still, the arm may move as a whole (a wearer who
+// turns, a robot arm moving its base). A sample is still when the relative rate
+// w_r = -w1 + R(1<-2) w2, averaged over gyro_average_time_s, stays within gyro_still_threshold_rad_s
+// of the window's mean (a constant bias difference, up to twice the allowance, is still), no single
+// w_r is a spike, and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean and
+// within acc_tilt_threshold_rad of the run's first gyro_average_time_s (the joint's slow drift). The
+// accelerometer checks are skipped; its zero carries no gyro bias (gyro_bias_valid false).
+//
 // capture_now() takes the zero pose at once from what is still (the current window) or, when nothing
 // is, from the single current sample: an explicit zero-pose time for recordings made without a rest.
 //
@@ -84,6 +92,8 @@ struct ZeroPoseParams {
   /// Keep refining the zero to the latest hold window while the capturing still run lasts.
   /// Default true.
   bool refine_while_still = true;
+  /// Judge the stillness of the joint alone (see the file comment); default false (both segments).
+  bool joint_only = false;
 };
 
 /// Derived from ZeroPoseParams once, in the constructor.
@@ -98,6 +108,7 @@ struct ZeroPoseCoefficients {
   double acc_norm_min_sq = 0.0;           ///< (g - tolerance)^2, 0 if tolerance >= g [(m/s^2)^2]
   double acc_norm_max_sq = 0.0;           ///< (g + tolerance)^2 [(m/s^2)^2]
   double rotation_min_abs_dot = 0.0;      ///< cos(rotation_deviation_threshold/2): |q . mean| bound [1]
+  double rotation_drift_min_abs_dot = 0.0;  ///< joint mode: cos(acc_tilt_threshold/2), |q . run start| bound [1]
 };
 
 /// Why a sample did or did not count as still (first failing check, upper arm checked first).
@@ -111,6 +122,7 @@ enum class StillCheck : uint8_t {
   upper_acc_changing,          ///< IMU1 acc moved away from the window mean or tilted (restarts the run)
   fore_acc_changing,           ///< IMU2 acc moved away from the window mean or tilted (restarts the run)
   relative_rotation_changing,  ///< R(1<-2) moved away from the window mean (restarts the run)
+  joint_rotating,              ///< joint mode: the relative rate changing, beyond the allowance or a spike
 };
 const char* to_string(StillCheck c);
 
@@ -135,6 +147,8 @@ struct ZeroPose {
   /// gyro bias [rad/s].
   Vec3 gyro_bias_upper_rad_s = Vec3::Zero();
   Vec3 gyro_bias_fore_rad_s = Vec3::Zero();
+  /// The two biases above are the segments' (false in joint mode: the segments moved; they are 0).
+  bool gyro_bias_valid = true;
   /// Samples averaged: the window, less its newest gyro_average_time_s once it holds twice that
   /// (a motion's slow start can pass the still test for a moment).
   uint32_t samples = 0;
@@ -187,6 +201,8 @@ struct ZeroPoseState {
   /// Sums of the accel over the run's first gyro_average_samples samples: its start direction.
   Vec3 run_start_acc_upper_sum_m_s2 = Vec3::Zero();
   Vec3 run_start_acc_fore_sum_m_s2 = Vec3::Zero();
+  /// Joint mode: the aligned R(1<-2) summed over the run's first gyro_average_samples samples.
+  Eigen::Vector4d run_start_q_sum = Eigen::Vector4d::Zero();
   uint32_t run_samples = 0;             ///< still samples since the run began
   uint32_t consecutive_bad_samples = 0; ///< NaN/Inf samples in a row
   bool run_captured = false;    ///< the current run produced the current zero (refining allowed)
@@ -236,6 +252,8 @@ class ZeroPoseDetector {
  private:
   StillCheck classify(const Vec3& gyr_upper, const Vec3& acc_upper, const Vec3& gyr_fore,
                       const Vec3& acc_fore, const Eigen::Vector4d& q) const;
+  StillCheck classify_joint(const Vec3& relative_rate, const Eigen::Vector4d& q) const;
+  bool rotation_moved(const Eigen::Vector4d& q) const;
   bool gyro_changing(const Vec3& gyr, const Vec3& short_sum, const Vec3& window_sum) const;
   bool acc_tilted(const Vec3& short_sum, const Vec3& run_start_sum) const;
   void push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore, const Vec3& acc_upper, const Vec3& acc_fore);
