@@ -158,9 +158,9 @@ TEST(Tracker, AnyRateFrom25To400HzTracks) {
     ASSERT_TRUE(r.summary.zero_pose_taken);
     EXPECT_NEAR(r.summary.zero_pose_t_s, 0.5, 1.5 / rate_hz + 0.01);
     ASSERT_TRUE(r.summary.converged);
-    // At 400 Hz the 500-sample window spans 1.25 s and the convergence time is fragile: 4.5 s in
-    // a Release build, 15.9 s in the sanitiser build (last-bit differences) on this seed.
-    const double max_convergence_s = rate_hz < 30.0 ? 10.0 : rate_hz > 250.0 ? 20.0 : 7.0;
+    // Above 200 Hz the window takes averaged groups (WindowDecimator), so 400 Hz converges like 100 Hz
+    // (before: its 1.25 s window took 15.9 s on this seed in the sanitiser build).
+    const double max_convergence_s = rate_hz < 30.0 ? 10.0 : 7.0;
     EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, max_convergence_s);
     double flexion_rmse = 0.0, pronation_rmse = 0.0;
     angle_rmse(r, r.summary.converged_t_s + 5.0, flexion_rmse, pronation_rmse);

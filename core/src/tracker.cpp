@@ -62,6 +62,10 @@ ZeroPoseParams joint_zero_pose_params(const TrackerParams& p) {
   return z;
 }
 
+int window_decimation(const TrackerParams& p) {
+  return window_decimation_for(1.0 / sample_period_s(p), p.axis_window_rate_hz);
+}
+
 RelativeHeadingParams relative_heading_params(const TrackerParams& p, int window_samples) {
   RelativeHeadingParams h;
   h.sample_rate_hz = p.sample_rate_hz;
@@ -72,17 +76,19 @@ RelativeHeadingParams relative_heading_params(const TrackerParams& p, int window
   h.handover_agree_s = p.handover_agree_s;
   h.handover_min_rating = p.handover_min_rating;
   h.corroborate_agree_s = p.corroborate_agree_s;
-  h.handover_trust_ticks = static_cast<uint32_t>(window_samples);
+  h.handover_trust_ticks = static_cast<uint32_t>(window_samples * window_decimation(p));  // ticks
   return h;
 }
 
 JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mode) {
   JointAxisEstimatorParams a;
   a.heading_mode = mode;
-  a.sample_rate_hz = 1.0 / sample_period_s(p);
-  // The estimator's defaults are in samples and steps (one step per tick) for 100 Hz; scale every
-  // time-like one to the rate, so that each spans the same seconds at any rate (docs/axis-estimator.md).
-  const double scale = (1.0 / sample_period_s(p)) / 100.0;
+  // The window's own rate: one (averaged) sample and one step per group of ticks (WindowDecimator).
+  a.sample_rate_hz = (1.0 / sample_period_s(p)) / window_decimation(p);
+  // The estimator's defaults are in samples and steps (one step per window sample) for 100 Hz; scale
+  // every time-like one to the rate, so that each spans the same seconds at any rate
+  // (docs/axis-estimator.md).
+  const double scale = a.sample_rate_hz / 100.0;
   auto scaled = [scale](int samples_at_100_hz, int at_least) {
     return std::max(at_least, static_cast<int>(std::lround(samples_at_100_hz * scale)));
   };
@@ -114,7 +120,9 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       joint_zero_pose_(joint_zero_pose_params(params)),
       estimator_fixed_(axis_params(params, AxisHeadingMode::fixed)),
       estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
-      single_axis_(single_axis_params(params)) {
+      single_axis_(single_axis_params(params)),
+      stepping_decimator_(window_decimation(params)),
+      magnetometer_decimator_(window_decimation(params)) {
   const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
   carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
   axis_alpha_ = params_.axis_smoothing_s > 0.0
@@ -255,12 +263,17 @@ TrackerOutput BasicElbowTracker<kWindow>::skip_bad_sample(TrackerOutput out) {
 template <int kWindow>
 HoldReason BasicElbowTracker<kWindow>::step_axis_window() {
   // While the constraint supplies the heading, the axes were converged on clean data and stay.
-  if (heading_.window_paused()) return HoldReason::field_disturbed;
-  const WindowSample& w = heading_.window_sample();
+  if (heading_.window_paused()) {
+    stepping_decimator_.restart();  // a group never spans the pause
+    return HoldReason::field_disturbed;
+  }
+  WindowSample w;
+  if (!stepping_decimator_.add(heading_.window_sample(), w)) return last_window_hold_;
   stepping_window().push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
   stepping_window().set_heading_corroborated(heading_.heading_corroborated());
   const AxisStepReport step = stepping_window().step();
-  return step.updated ? HoldReason::none : step.hold;
+  last_window_hold_ = step.updated ? HoldReason::none : step.hold;
+  return last_window_hold_;
 }
 
 template <int kWindow>
@@ -444,11 +457,14 @@ void BasicElbowTracker<kWindow>::write_angles(bool angles_ok, const ElbowAngles&
 template <int kWindow>
 void BasicElbowTracker<kWindow>::hand_over_heading(double t_s, const AxisFit& fit) {
   const HandoverStep step = heading_.update_handover(t_s, state_.state == TrackerState::tracking, fit);
-  if (step.fill_magnetometer_window) {
-    const WindowSample& w = heading_.magnetometer_window_sample();
+  WindowSample w;
+  if (!step.fill_magnetometer_window) {
+    magnetometer_decimator_.restart();
+  } else if (magnetometer_decimator_.add(heading_.magnetometer_window_sample(), w)) {
     estimator_fixed_.push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
   }
   if (!step.handed_over) return;
+  stepping_decimator_.restart();  // the fixed-delta window steps from here, on whole groups
   // The fixed-delta window (filled on the 9D filters) starts from the constraint's axes; the zero
   // pose, in the constraint's frame, is the true relative orientation and stays (locked).
   estimator_fixed_.start_from(estimator_heading_.flexion_axis(), estimator_heading_.pronation_axis());

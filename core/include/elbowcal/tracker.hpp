@@ -17,6 +17,7 @@
 #include "elbowcal/single_axis_fit.hpp"
 #include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
+#include "elbowcal/window_decimator.hpp"
 #include "elbowcal/zero_pose.hpp"
 
 namespace elbowcal {
@@ -145,6 +146,9 @@ class BasicElbowTracker {
   AxisEstimator estimator_fixed_;    ///< delta = 0 (trust the magnetometers)
   AxisEstimator estimator_heading_;  ///< delta estimated from the constraint
   SingleAxisFit single_axis_;        ///< one-axis motion: the axis the 2-DoF fit cannot give
+  WindowDecimator stepping_decimator_;       ///< the stepping window's samples (high rates: averaged groups)
+  WindowDecimator magnetometer_decimator_;   ///< auto's magnetometer-window fill, the same way
+  HoldReason last_window_hold_ = HoldReason::window_filling;  ///< between a group's steps
   SingleAxisOutputState single_axis_out_;
   ElbowAngleDecomposer decomposer_;
   TrackerInternalState state_;

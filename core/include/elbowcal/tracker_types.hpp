@@ -122,6 +122,10 @@ struct TrackerParams {
   /// filters' correlated errors, and averaging over more than one window (M = 5 s) halves that.
   /// 0 disables the smoothing.
   double axis_smoothing_s = 5.0;
+  /// Above twice this rate the axis window takes one (averaged) sample per floor(rate / this) ticks
+  /// and steps on those, so that its M samples span M / 100 s to M / 200 s whatever the rate [Hz],
+  /// default 100 (125 Hz: every sample; 200 Hz: pairs; 400 Hz: groups of 4). WindowDecimator.
+  double axis_window_rate_hz = 100.0;
   /// Heading estimated (6d, auto): the zero pose, averaged before delta was observable, takes the
   /// current delta until this long after convergence, then keeps it [s], default 10. Later changes
   /// of delta are drift of the filters' headings, which the zero must not follow.
