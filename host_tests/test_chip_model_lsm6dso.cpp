@@ -66,7 +66,11 @@ TEST(ChipModelLsm6dso, SoftwareResetRestoresDefaultsAndSelfClears) {
   uint8_t status = 0;
   m.read_register(0x1E, status);  // the model catches up on access
   EXPECT_EQ(m.samples_generated(), 5u);
+  // INT1 is high (unread samples): disable I3C first, or the reset would leave the chip I3C-only.
+  ASSERT_EQ(m.write_register(0x18, 0xE2), hal::BusStatus::ok);
   ASSERT_EQ(m.write_register(0x12, 0x05), hal::BusStatus::ok);
+  EXPECT_FALSE(m.i3c_only());
+  EXPECT_TRUE(m.int1_high_at_last_reset());
   uint8_t ctrl3 = 0;
   m.read_register(0x12, ctrl3);
   EXPECT_EQ(ctrl3, 0x05);  // busy
@@ -79,6 +83,7 @@ TEST(ChipModelLsm6dso, SoftwareResetRestoresDefaultsAndSelfClears) {
   EXPECT_EQ(m.peek(0x10), 0x00);
   EXPECT_EQ(m.peek(0x11), 0x00);
   EXPECT_EQ(m.peek(0x0D), 0x00);
+  EXPECT_EQ(m.peek(0x18), 0xE2);  // I3C_disable survives SW_RESET (Zephyr lsm6dso.c; see the model header)
   EXPECT_EQ(m.configured_odr_hz(), 0.0);
 }
 

@@ -164,7 +164,7 @@ TEST(DriverLis3mdl, NackAndSelfResetAreRecovered) {
   ASSERT_TRUE(rig.mag.start());
   rig.poll_for(100'000'000);
   rig.model.fail_next_transfers(3, hal::BusStatus::nack);
-  rig.poll_for(100'000'000);
+  rig.poll_for(200'000'000);  // 3 failed polls, then the re-init: one short step per 10 ms poll
   EXPECT_EQ(rig.mag.counters().reinits, 1u);
   EXPECT_EQ(rig.mag.state(), drv::DriverState::read);
   rig.model.self_reset();  // back to power-down: no new data

@@ -2,6 +2,7 @@
 // for every full scale (several random seeds), and recovery from each injected fault.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -40,7 +41,10 @@ struct Rig {
     const int64_t end = clock.now_ns() + duration_ns;
     hal::EdgeEvent edge;
     while (clock.now_ns() < end) {
-      const auto w = model.data_ready_line().wait_edge(2 * imu.sample_period_ns(), edge);
+      // As the firmware's loop: wake early while the driver has an init step due.
+      const int64_t due = imu.next_init_step_ns() - clock.now_ns();
+      const int64_t timeout = std::max<int64_t>(0, std::min<int64_t>(2 * imu.sample_period_ns(), due));
+      const auto w = model.data_ready_line().wait_edge(timeout, edge);
       drv::ImuReading r;
       if (w == hal::EdgeEventSource::Wait::event && imu.on_data_ready(edge.t_ns, r) == drv::ReadStatus::sample)
         out.push_back(r);
@@ -62,7 +66,11 @@ TEST(DriverLsm6dso, InitSequenceWritesExactlyTheTable) {
   EXPECT_EQ(rig.imu.state(), drv::DriverState::read);
   const auto writes = rig.model.writes();
   const std::vector<std::pair<uint8_t, uint8_t>> expected = {
+      {0x01, 0x00},  // FUNC_CFG_ACCESS: user bank, before WHO_AM_I
+      {0x0D, 0x00},  // INT1_CTRL: nothing on INT1 before the reset (then the outputs are read)
+      {0x18, 0xE2},  // CTRL9_XL: I3C_disable before the reset (power-on 0xE0)
       {0x12, 0x05},  // CTRL3_C: SW_RESET (IF_INC kept)
+      {0x18, 0xE2},  // CTRL9_XL: I3C_disable (table entry; survived the reset)
       {0x12, 0x44},  // CTRL3_C: BDU | IF_INC
       {0x13, 0x00},  // CTRL4_C
       {0x17, 0x00},  // CTRL8_XL: XL_FS_MODE = 0
@@ -86,7 +94,7 @@ TEST(DriverLsm6dso, InitSequenceWritesExactlyTheTable) {
 TEST(DriverLsm6dso, DefaultTableIsTheDatasheetConfiguration) {
   Rig rig;
   const auto table = rig.imu.configuration();
-  ASSERT_EQ(table.size(), 7u);
+  ASSERT_EQ(table.size(), 8u);
   for (const drv::RegisterSetting& s : table) EXPECT_EQ(s.set_bits & s.clear_bits, 0) << "reg " << int(s.reg);
   // The driver applies the constexpr default table.
   for (std::size_t i = 0; i < table.size(); ++i) {
@@ -197,8 +205,11 @@ TEST(DriverLsm6dso, WrongWhoAmINamesBusAddressRegisterAndValues) {
   EXPECT_FALSE(rig.imu.start());
   EXPECT_EQ(rig.imu.state(), drv::DriverState::fault);
   EXPECT_STREQ(rig.imu.last_error(), "sim:upper addr 0x6a reg 0x0f (WHO_AM_I): read 0x00, expected 0x6c");
-  EXPECT_EQ(rig.imu.counters().who_am_i_mismatches, 3u);  // bounded: max_init_attempts
-  EXPECT_EQ(rig.model.writes().size(), 0u);               // nothing written to an unknown chip
+  // Bounded: probe_attempts (6, with back-off) per attempt, max_init_attempts (3) attempts.
+  EXPECT_EQ(rig.imu.counters().who_am_i_mismatches, 18u);
+  EXPECT_EQ(rig.imu.counters().probe_retries, 15u);
+  // Nothing written to an unknown chip but the bank select that precedes WHO_AM_I.
+  for (const auto& w : rig.model.writes()) EXPECT_EQ(w.reg, 0x01);
   drv::ImuReading r;
   EXPECT_EQ(rig.imu.on_data_ready(0, r), drv::ReadStatus::not_ready);
 }
@@ -209,7 +220,7 @@ TEST(DriverLsm6dso, FaultRetryAfterIntervalRecoversWhenTheChipAnswers) {
   EXPECT_FALSE(rig.imu.start());
   rig.run(500'000'000);  // before the retry interval: still fault, no new attempts
   EXPECT_EQ(rig.imu.state(), drv::DriverState::fault);
-  EXPECT_EQ(rig.imu.counters().who_am_i_mismatches, 3u);
+  EXPECT_EQ(rig.imu.counters().who_am_i_mismatches, 18u);
   rig.model.set_who_am_i(0x6C);
   const auto samples = rig.run(1'000'000'000);
   EXPECT_EQ(rig.imu.state(), drv::DriverState::read);
@@ -222,8 +233,10 @@ TEST(DriverLsm6dso, TransientNackDuringInitIsRetried) {
   rig.model.fail_next_transfers(1, hal::BusStatus::nack);
   EXPECT_TRUE(rig.imu.start()) << rig.imu.last_error();
   EXPECT_EQ(rig.imu.counters().bus_errors, 1u);
+  EXPECT_EQ(rig.imu.counters().probe_retries, 1u);  // retried after the back-off, same attempt
   EXPECT_STREQ(rig.imu.last_error(),
-               "sim:upper addr 0x6a reg 0x0f (WHO_AM_I): read failed: nack (Remote I/O error (injected NACK))");
+               "sim:upper addr 0x6a reg 0x01 (FUNC_CFG_ACCESS): write 0x00 failed: nack (Remote I/O error (injected "
+               "NACK))");
 }
 
 TEST(DriverLsm6dso, PersistentEioEndsInFaultWithBoundedTraffic) {
@@ -231,9 +244,10 @@ TEST(DriverLsm6dso, PersistentEioEndsInFaultWithBoundedTraffic) {
   rig.model.fail_next_transfers(1'000'000, hal::BusStatus::io_error);
   EXPECT_FALSE(rig.imu.start());
   EXPECT_EQ(rig.imu.state(), drv::DriverState::fault);
-  EXPECT_EQ(rig.model.transfers(), 3u);  // one WHO_AM_I read per attempt
+  EXPECT_EQ(rig.model.transfers(), 18u);  // one bank-select write per probe, 6 probes, 3 attempts
   EXPECT_STREQ(rig.imu.last_error(),
-               "sim:upper addr 0x6a reg 0x0f (WHO_AM_I): read failed: io_error (Input/output error (injected EIO))");
+               "sim:upper addr 0x6a reg 0x01 (FUNC_CFG_ACCESS): write 0x00 failed: io_error (Input/output error "
+               "(injected EIO))");
 }
 
 TEST(DriverLsm6dso, ReadErrorsBelowTheLimitAreCountedWithoutReinit) {
@@ -291,8 +305,11 @@ TEST(DriverLsm6dso, SelfResetIsCaughtByThePeriodicConfigurationCheck) {
   EXPECT_EQ(rig.imu.state(), drv::DriverState::read);
   EXPECT_EQ(rig.model.peek(0x10), 0x44);
   EXPECT_GT(samples.size(), 40u);
-  EXPECT_NE(std::string(rig.imu.last_error()).find("reg 0x12 (CTRL3_C): read 0x04, expected bits 0x44 set"),
-            std::string::npos)
+  // One register per check slot: the first one checked after the self-reset names itself (here
+  // CTRL9_XL, which lost I3C_disable, or whichever entry comes next).
+  EXPECT_NE(std::string(rig.imu.last_error()).find("expected bits"), std::string::npos)
+      << rig.imu.last_error();
+  EXPECT_NE(std::string(rig.imu.last_error()).find("; reconfiguring"), std::string::npos)
       << rig.imu.last_error();
 }
 

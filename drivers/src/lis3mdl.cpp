@@ -36,11 +36,8 @@ bool validate(const Lis3mdlParams& p, hal::ErrorText& error) {
     error.set("LIS3MDL: full scale +-%d gauss is not one of +-4/8/12/16 gauss", p.range_gauss);
     return false;
   }
-  const DriverRetryParams& r = p.retry;
-  if (r.max_init_attempts < 1 || r.max_consecutive_read_errors < 1 || r.reset_poll_limit < 1 ||
-      r.reset_poll_interval_ns < 0 || r.watchdog_periods < 1 || r.watchdog_max_rearms < 0 ||
-      r.config_check_interval_ns < 0 || r.fault_retry_interval_ns < 0) {
-    error.set("LIS3MDL: retry parameters must be positive (attempts, polls, periods) or >= 0 (intervals)");
+  if (const char* why = check_retry_params(p.retry); *why != '\0') {
+    error.set("LIS3MDL: %s", why);
     return false;
   }
   return true;
@@ -74,10 +71,23 @@ uint8_t Lis3mdl::multi() const {
   return device_.kind() == hal::BusKind::i2c ? reg::kI2cAutoIncrement : reg::kSpiAutoIncrement;
 }
 
-bool Lis3mdl::reset_chip() {
-  if (!check_who_am_i(reg::kWhoAmI, reg::kWhoAmIValue)) return false;
-  if (!write(reg::kCtrlReg2, reg::kSoftRst)) return false;
-  return wait_bit_clear(reg::kCtrlReg2, reg::kSoftRst);
+void Lis3mdl::on_configured() {
+  // The re-initialisation took several service() calls: the data watchdog starts again from now.
+  last_data_ns_ = clock_.now_ns();
+  rearms_without_data_ = 0;
+  release_line_ = false;
+}
+
+// Reset sequence, one step per call: WHO_AM_I (bounded back-off), SOFT_RST, poll until it self-clears.
+StepResult Lis3mdl::reset_step(int step, int64_t now_ns) {
+  switch (step) {
+    case 0: return probe_step(reg::kWhoAmI, reg::kWhoAmIValue, now_ns);
+    case 1:
+      if (!write(reg::kCtrlReg2, reg::kSoftRst)) return StepResult::failed;
+      resume_after(now_ns, retry_.reset_poll_interval_ns);
+      return StepResult::next;
+    default: return poll_bit_clear_step(reg::kCtrlReg2, reg::kSoftRst, now_ns);
+  }
 }
 
 void Lis3mdl::decode(std::span<const uint8_t, reg::kSampleBurstLength> raw, MagReading& out) const {

@@ -60,12 +60,12 @@ bool validate(const Lsm6dsoParams& p, hal::ErrorText& error) {
               p.gyro_range_dps);
     return false;
   }
-  const DriverRetryParams& r = p.retry;
-  if (r.max_init_attempts < 1 || r.max_consecutive_read_errors < 1 || r.reset_poll_limit < 1 ||
-      r.reset_poll_interval_ns < 0 || r.watchdog_periods < 1 || r.watchdog_max_rearms < 0 ||
-      r.config_check_interval_ns < 0 || r.fault_retry_interval_ns < 0) {
-    error.set("%s: retry parameters must be positive (attempts, polls, periods) or >= 0 (intervals)",
-              p.variant->name);
+  if (const char* why = check_retry_params(p.retry); *why != '\0') {
+    error.set("%s: %s", p.variant->name, why);
+    return false;
+  }
+  if (p.boot_wait_ns < 0) {
+    error.set("%s: boot wait %lld ns must be >= 0", p.variant->name, static_cast<long long>(p.boot_wait_ns));
     return false;
   }
   return true;
@@ -93,18 +93,89 @@ Lsm6dso::Lsm6dso(hal::RegisterDevice& device, const hal::MonotonicClock& clock, 
 
   settings_ = lsm6dso_configuration(odr.code, acc.fs_code, gyr.fs_code);
   table_ = settings_;
+  boot_wait_ns_ = params.boot_wait_ns;
 }
 
 bool Lsm6dso::start() {
   if (period_ns_ == 0) return false;  // invalid parameters; error_ says which
-  return run_init();
+  const bool ok = run_init();
+  last_edge_ns_ = clock_.now_ns();
+  return ok;
 }
 
-bool Lsm6dso::reset_chip() {
-  if (!check_who_am_i(reg::kWhoAmI, variant_->who_am_i)) return false;
-  // SW_RESET restores the control registers; keep IF_INC so the read-back polls stay simple.
-  if (!write(reg::kCtrl3C, static_cast<uint8_t>(reg::kCtrl3Default | reg::kCtrl3SwReset))) return false;
-  return wait_bit_clear(reg::kCtrl3C, reg::kCtrl3SwReset);
+// The reset sequence, one short step per call (issue 17):
+//  0  user bank (FUNC_CFG_ACCESS = 0) and WHO_AM_I, retried with bounded back-off (a booting chip NACKs)
+//  1  INT1_CTRL = 0: nothing routed to INT1, so the latched line can drop
+//  2  read the outputs: clears the data-ready flags
+//  3  check through the GPIO that INT1 is low (a reset with INT1 high may leave the chip I3C-only:
+//     Linux drivers/iio/imu/st_lsm6dsx/st_lsm6dsx_core.c, st_lsm6dsx_reset_device())
+//  4  CTRL9_XL.I3C_disable = 1 before the reset (it survives it: Zephyr lsm6dso.c, lsm6dso_init_chip())
+//  5  SW_RESET (IF_INC kept)
+//  6  poll SW_RESET until it self-clears
+StepResult Lsm6dso::reset_step(int step, int64_t now_ns) {
+  switch (step) {
+    case 0:
+      line_checks_ = 0;
+      if (!write(reg::kFuncCfgAccess, reg::kFuncCfgUserBank)) return probe_retry(now_ns);
+      return probe_step(reg::kWhoAmI, variant_->who_am_i, now_ns);
+    case 1:
+      return write(reg::kInt1Ctrl, 0x00) ? StepResult::next : StepResult::failed;
+    case 2: {
+      std::array<uint8_t, reg::kSampleBurstLength> raw{};
+      return read_burst(reg::kSampleBurstStart, raw) ? StepResult::next : StepResult::failed;
+    }
+    case 3:
+      if (int1_ == nullptr || !int1_->level()) return StepResult::next;
+      if (++line_checks_ < 3) {
+        std::array<uint8_t, reg::kSampleBurstLength> raw{};
+        if (!read_burst(reg::kSampleBurstStart, raw)) return StepResult::failed;
+        resume_after(now_ns, 100'000);
+        return StepResult::repeat;
+      }
+      // Still high (a stuck latch or a short on the board): I3C_disable, set next, keeps the reset
+      // safe; say so.
+      ++counters_.int1_high_at_reset;
+      error_.set("%s addr 0x%02x reg 0x%02x (%s): %s still high after INT1_CTRL = 0x00 and reading the outputs; "
+                 "resetting with I3C disabled",
+                 device_.bus_name(), device_.address(), reg::kInt1Ctrl, reg::register_name(reg::kInt1Ctrl),
+                 int1_->name());
+      return StepResult::next;
+    case 4: {
+      uint8_t ctrl9 = 0;
+      if (!read(reg::kCtrl9Xl, ctrl9)) return StepResult::failed;
+      return write(reg::kCtrl9Xl, static_cast<uint8_t>(ctrl9 | reg::kCtrl9I3cDisable)) ? StepResult::next
+                                                                                        : StepResult::failed;
+    }
+    case 5:
+      // SW_RESET restores the control registers; keep IF_INC so the read-back polls stay simple.
+      if (!write(reg::kCtrl3C, static_cast<uint8_t>(reg::kCtrl3Default | reg::kCtrl3SwReset))) return StepResult::failed;
+      resume_after(now_ns, retry_.reset_poll_interval_ns);
+      return StepResult::next;
+    default:
+      return poll_bit_clear_step(reg::kCtrl3C, reg::kCtrl3SwReset, now_ns);
+  }
+}
+
+void Lsm6dso::update_scale_check(const ImuReading& r) {
+  if (scale_.state != ScaleCheck::State::pending) return;
+  if (r.saturated || r.gyr_rad_s.norm() > kScaleCheckMaxGyro_rad_s) {
+    still_count_ = 0;  // moving: start the window again
+    still_sum_ = 0.0;
+    return;
+  }
+  still_sum_ += r.acc_m_s2.norm();
+  if (++still_count_ < kScaleCheckSamples) return;
+  scale_.ratio = still_sum_ / (kScaleCheckSamples * kStandardGravity_m_s2);
+  if (std::fabs(scale_.ratio - 1.0) <= kScaleCheckTolerance) {
+    scale_.state = ScaleCheck::State::ok;
+    return;
+  }
+  scale_.state = ScaleCheck::State::mismatch;
+  ++counters_.scale_mismatches;
+  error_.set("%s addr 0x%02x reg 0x%02x (%s): |acc| at rest reads %.2f g, expected 1 g: the chip is not the configured "
+             "%s (LSM6DSO, LSM6DSOX and LSM6DSO32 share WHO_AM_I 0x6c; a DSO32 read as a DSO gives 0.5 g)",
+             device_.bus_name(), device_.address(), reg::kCtrl1Xl, reg::register_name(reg::kCtrl1Xl), scale_.ratio,
+             variant_->name);
 }
 
 void Lsm6dso::on_configured() {
@@ -115,6 +186,9 @@ void Lsm6dso::on_configured() {
   last_edge_ns_ = clock_.now_ns();
   rearms_without_edge_ = 0;
   release_line_ = false;
+  scale_ = ScaleCheck{};
+  still_count_ = 0;
+  still_sum_ = 0.0;
 }
 
 void Lsm6dso::decode(std::span<const uint8_t, reg::kSampleBurstLength> raw, ImuReading& out) const {
@@ -146,6 +220,7 @@ ReadStatus Lsm6dso::on_data_ready(int64_t edge_t_ns, ImuReading& out) {
   out.t_ns = edge_t_ns;
   out.sequence = counters_.samples++;
   if (out.saturated) ++counters_.saturated_samples;
+  update_scale_check(out);
   last_edge_ns_ = clock_.now_ns();
   rearms_without_edge_ = 0;
   return ReadStatus::sample;

@@ -21,10 +21,22 @@ hal::BusStatus ChipModel::injected_failure() {
   return fail_status_;
 }
 
+hal::BusStatus ChipModel::unresponsive(const char* why, std::span<uint8_t> read_out) {
+  if (bus_.bus_kind == hal::BusKind::spi) {
+    // SPI has no acknowledge: MISO stays low, a write goes nowhere.
+    for (uint8_t& b : read_out) b = 0x00;
+    error_.clear();
+    return hal::BusStatus::ok;
+  }
+  error_.set("Remote I/O error (no acknowledge: %s)", why);
+  return hal::BusStatus::nack;
+}
+
 hal::BusStatus ChipModel::write_register(uint8_t reg, uint8_t value) {
   advance();
   ++transfers_;
   if (const hal::BusStatus f = injected_failure(); f != hal::BusStatus::ok) return f;
+  if (const char* why = unresponsive_reason(clock_.now_ns())) return unresponsive(why, {});
   error_.clear();
   uint8_t first = 0;
   bool increment = false;
@@ -43,6 +55,7 @@ hal::BusStatus ChipModel::read_registers(uint8_t reg, std::span<uint8_t> out) {
   advance();
   ++transfers_;
   if (const hal::BusStatus f = injected_failure(); f != hal::BusStatus::ok) return f;
+  if (const char* why = unresponsive_reason(clock_.now_ns())) return unresponsive(why, out);
   error_.clear();
   uint8_t address = 0;
   bool increment = false;

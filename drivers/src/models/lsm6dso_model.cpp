@@ -9,7 +9,9 @@ namespace {
 // Transcribed from DS12140 independently of the driver's tables (see the header).
 constexpr uint8_t kPinCtrl = 0x02, kCounterBdr1 = 0x0B, kInt1 = 0x0D, kWho = 0x0F, kCtrl1 = 0x10, kCtrl2 = 0x11,
                   kCtrl3 = 0x12, kCtrl8 = 0x17, kCtrl9 = 0x18, kStatus = 0x1E, kOut = 0x20;
+constexpr uint8_t kFuncCfgAccess = 0x01;
 constexpr uint8_t kSwReset = 0x01, kIfInc = 0x04, kBdu = 0x40, kBoot = 0x80;
+constexpr uint8_t kI3cDisable = 0x02;  // CTRL9_XL b1 [DS RD CTRL9_XL (18h)]
 constexpr uint8_t kXlda = 0x01, kGda = 0x02, kTda = 0x04;
 constexpr double kGravity = 9.80665;               // the datasheet's g
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
@@ -33,6 +35,39 @@ int16_t quantise(double value, double per_lsb) {
 Lsm6dsoModel::Lsm6dsoModel(const hal::MonotonicClock& clock, const Lsm6dsoModelParams& params)
     : ChipModel(clock, params.bus), params_(params) {
   full_reset();
+  boot_until_ns_ = clock.now_ns() + params_.power_on_boot_ns;
+}
+
+void Lsm6dsoModel::power_cycle() {
+  advance();
+  full_reset();
+  other_bank_.fill(0);
+  i3c_only_ = false;
+  on_software_reset();  // a stuck (until_reset) latch is released by the power loss too
+  boot_until_ns_ = clock_.now_ns() + params_.power_on_boot_ns;
+  update_line(clock_.now_ns(), false);
+}
+
+const char* Lsm6dsoModel::unresponsive_reason(int64_t now_ns) const {
+  if (i3c_only_) return "LSM6DSO model in I3C-only mode after a reset with INT1 high; power-cycle it";
+  if (now_ns < boot_until_ns_) return "LSM6DSO model still booting after power-up";
+  return nullptr;
+}
+
+void Lsm6dsoModel::software_reset(int64_t now_ns) {
+  ++resets_;
+  int1_high_at_reset_ = pin_high();
+  if (int1_high_at_reset_) ++resets_int1_high_;
+  ctrl9_at_reset_ = regs_[kCtrl9];
+  if (int1_high_at_reset_ && (ctrl9_at_reset_ & kI3cDisable) == 0) i3c_only_ = true;
+  // Control registers to their defaults; I3C_disable is kept (see the header), SW_RESET reads 1
+  // until done.
+  const uint8_t keep = static_cast<uint8_t>(regs_[kCtrl9] & kI3cDisable);
+  full_reset();
+  regs_[kCtrl9] = static_cast<uint8_t>(regs_[kCtrl9] | keep);
+  regs_[kCtrl3] = static_cast<uint8_t>(kIfInc | kSwReset);
+  reset_done_ns_ = now_ns + params_.reset_duration_ns;
+  on_software_reset();
 }
 
 void Lsm6dsoModel::load_defaults() {
@@ -56,19 +91,20 @@ void Lsm6dsoModel::set_who_am_i(uint8_t value) {
 }
 
 bool Lsm6dsoModel::writable(uint8_t reg) const {
+  if (reg != kFuncCfgAccess && !user_bank()) return true;  // the other bank stores anything
   return reg == 0x01 || reg == 0x02 || (reg >= 0x07 && reg <= 0x0E) || (reg >= 0x10 && reg <= 0x19) ||
          (reg >= 0x56 && reg <= 0x5F) || (reg >= 0x73 && reg <= 0x75);
 }
 
 void Lsm6dsoModel::on_write(uint8_t reg, uint8_t value) {
   const int64_t now = clock_.now_ns();
+  if (reg != kFuncCfgAccess && !user_bank()) {
+    other_bank_[reg] = value;
+    return;
+  }
   if (reg == kCtrl3) {
     if (value & kSwReset) {
-      // Software reset: control registers to their defaults, SW_RESET reads 1 until done.
-      full_reset();
-      regs_[kCtrl3] = static_cast<uint8_t>(kIfInc | kSwReset);
-      reset_done_ns_ = now + params_.reset_duration_ns;
-      on_software_reset();
+      software_reset(now);
       return;
     }
     if (value & kBoot) boot_done_ns_ = now + params_.boot_duration_ns;
@@ -167,6 +203,7 @@ void Lsm6dsoModel::publish(int pair) {
 }
 
 uint8_t Lsm6dsoModel::on_read(uint8_t reg) {
+  if (reg != kFuncCfgAccess && !user_bank()) return other_bank_[reg];
   if (reg >= kOut && reg < kOut + 14) {
     const int pair = (reg - kOut) / 2;
     if ((reg - kOut) % 2 == 0) read_low_[pair] = true;

@@ -81,7 +81,8 @@ class Lis3mdl final : public RegisterDriver {
   void decode(std::span<const uint8_t, lis3mdl::kSampleBurstLength> raw, MagReading& out) const;
 
  private:
-  bool reset_chip() override;
+  StepResult reset_step(int step, int64_t now_ns) override;
+  void on_configured() override;
   uint8_t multi() const;
   ReadStatus read_sample(int64_t t_ns, MagReading& out);
 

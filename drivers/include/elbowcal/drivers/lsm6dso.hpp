@@ -64,23 +64,32 @@ const Lsm6dsoVariant* find_lsm6dso_variant(std::string_view name);
 const AccelRange* find_accel_range(const Lsm6dsoVariant& v, int range_g);
 const GyroRange* find_gyro_range(const Lsm6dsoVariant& v, int range_dps);
 
+/// The boot time to wait after power-up before the first access [ns]: ST's examples wait BOOT_TIME =
+/// 10 ms ("Wait sensor boot time", STMicroelectronics/STMems_Standard_C_drivers,
+/// lsm6dso_STdC/examples/lsm6dso_read_data_polling.c); WHO_AM_I is then retried with back-off.
+inline constexpr int64_t kLsm6dsoBootWaitNs = 10'000'000;
+
 struct Lsm6dsoParams {
   const Lsm6dsoVariant* variant = &kLsm6dsoVariants[0];  ///< chip variant; default LSM6DSO
   double odr_hz = 104.0;           ///< output data rate [Hz], one of lsm6dso::kOdrTable (both sensors)
   int accel_range_g = 16;          ///< accelerometer full scale [g]
   int gyro_range_dps = 2000;       ///< gyroscope full scale [deg/s]
   DriverRetryParams retry;         ///< bounded retries and watchdogs
+  int64_t boot_wait_ns = kLsm6dsoBootWaitNs;  ///< wait before start()'s first access [ns]
 };
 
 /// The configuration table (register, bits to set, bits to clear), in the order it is applied after
 /// the software reset. odr_code: lsm6dso::kOdrTable code (both sensors); fs codes from the variant.
-constexpr std::array<RegisterSetting, 7> lsm6dso_configuration(uint8_t odr_code, uint8_t accel_fs_code,
+constexpr std::array<RegisterSetting, 8> lsm6dso_configuration(uint8_t odr_code, uint8_t accel_fs_code,
                                                                uint8_t gyro_fs_code) {
   namespace r = lsm6dso;
   const auto xl = static_cast<uint8_t>((odr_code << r::kOdrShift) | (accel_fs_code << r::kFsXlShift));
   const auto g = static_cast<uint8_t>((odr_code << r::kOdrShift) | (gyro_fs_code << r::kFsGShift));
   constexpr auto kDrdy = static_cast<uint8_t>(r::kInt1DrdyXl | r::kInt1DrdyG);
   return {{
+      // I3C off (set before the reset too; kept here so the run-time check guards it): see
+      // lsm6dso_registers.hpp kCtrl9I3cDisable for the references. DEN bits left as they are.
+      {r::kCtrl9Xl, r::kCtrl9I3cDisable, 0x00},
       // BDU + IF_INC; active-high push-pull INT pins, 4-wire SPI, no BOOT/SW_RESET, b1 must be 0.
       {r::kCtrl3C, static_cast<uint8_t>(r::kCtrl3Bdu | r::kCtrl3IfInc),
        static_cast<uint8_t>(r::kCtrl3Boot | r::kCtrl3HLactive | r::kCtrl3PpOd | r::kCtrl3Sim | 0x02 |
@@ -102,10 +111,11 @@ constexpr std::array<RegisterSetting, 7> lsm6dso_configuration(uint8_t odr_code,
 
 /// The project's configuration: 104 Hz (code 4), +-16 g (FS_XL 01), +-2000 dps (FS_G 110).
 inline constexpr auto kLsm6dsoDefaultConfiguration = lsm6dso_configuration(0x4, 0x1, 0x6);
-static_assert(kLsm6dsoDefaultConfiguration[0].set_bits == 0x44);  // CTRL3_C: BDU | IF_INC
-static_assert(kLsm6dsoDefaultConfiguration[3].set_bits == 0x44);  // CTRL1_XL: 104 Hz, +-16 g
-static_assert(kLsm6dsoDefaultConfiguration[4].set_bits == 0x4C);  // CTRL2_G: 104 Hz, +-2000 dps
-static_assert(kLsm6dsoDefaultConfiguration[6].set_bits == 0x03);  // INT1_CTRL: DRDY_XL | DRDY_G
+static_assert(kLsm6dsoDefaultConfiguration[0].set_bits == 0x02);  // CTRL9_XL: I3C_disable
+static_assert(kLsm6dsoDefaultConfiguration[1].set_bits == 0x44);  // CTRL3_C: BDU | IF_INC
+static_assert(kLsm6dsoDefaultConfiguration[4].set_bits == 0x44);  // CTRL1_XL: 104 Hz, +-16 g
+static_assert(kLsm6dsoDefaultConfiguration[5].set_bits == 0x4C);  // CTRL2_G: 104 Hz, +-2000 dps
+static_assert(kLsm6dsoDefaultConfiguration[7].set_bits == 0x03);  // INT1_CTRL: DRDY_XL | DRDY_G
 
 /// Invalid parameters (unknown ODR or full scale) -> false with a message naming the value.
 bool validate(const Lsm6dsoParams& params, hal::ErrorText& error);
@@ -120,6 +130,17 @@ struct ImuReading {
   uint64_t sequence = 0;             ///< samples delivered before this one
 };
 
+/// The |acc| ≈ g check after start-up (LSM6DSO, DSOX and DSO32 share WHO_AM_I 0x6C; a DSO32
+/// configured as a DSO reads half the acceleration).
+struct ScaleCheck {
+  enum class State : uint8_t { pending, ok, mismatch };
+  State state = State::pending;
+  double ratio = 0.0;   ///< mean |acc| over the still window / standard gravity
+};
+inline constexpr int kScaleCheckSamples = 52;           ///< still samples averaged (0.5 s at 104 Hz) [count]
+inline constexpr double kScaleCheckMaxGyro_rad_s = 0.2;  ///< "still": |gyro| below this [rad/s]
+inline constexpr double kScaleCheckTolerance = 0.25;     ///< |ratio - 1| above this is a mismatch
+
 class Lsm6dso final : public RegisterDriver {
  public:
   /// Parameters are validated here; invalid ones put the driver in fault with the reason.
@@ -130,8 +151,14 @@ class Lsm6dso final : public RegisterDriver {
   /// On a data-ready edge at edge_t_ns: one burst read of OUT_TEMP_L..OUTZ_H_A, converted to SI.
   ReadStatus on_data_ready(int64_t edge_t_ns, ImuReading& out);
   /// Call on every wake-up (edge or timeout): data-ready watchdog, periodic configuration check,
-  /// re-initialisation after faults. Never blocks longer than one reset (about 2 ms).
+  /// re-initialisation after faults, one step per call. Never sleeps; at most 3 transfers.
   void service();
+
+  /// The INT1 line, read through the GPIO before each reset to check that it dropped (nullptr:
+  /// not checked).
+  void set_data_ready_line(hal::EdgeEventSource* line) { int1_ = line; }
+  /// Result of the |acc| ≈ g check since the last configuration.
+  const ScaleCheck& scale_check() const { return scale_; }
 
   double odr_hz() const { return odr_hz_; }
   int64_t sample_period_ns() const { return period_ns_; }
@@ -144,16 +171,22 @@ class Lsm6dso final : public RegisterDriver {
   void decode(std::span<const uint8_t, lsm6dso::kSampleBurstLength> raw, ImuReading& out) const;
 
  private:
-  bool reset_chip() override;
+  StepResult reset_step(int step, int64_t now_ns) override;
   void on_configured() override;
   void watchdog(int64_t now_ns);
+  void update_scale_check(const ImuReading& r);
 
   const Lsm6dsoVariant* variant_;
   double odr_hz_;
   int64_t period_ns_;
   double acc_scale_;
   double gyr_scale_;
-  std::array<RegisterSetting, 7> settings_{};
+  std::array<RegisterSetting, 8> settings_{};
+  hal::EdgeEventSource* int1_ = nullptr;
+  int line_checks_ = 0;          ///< INT1 level reads in this reset
+  ScaleCheck scale_;
+  int still_count_ = 0;
+  double still_sum_ = 0.0;
   int64_t last_edge_ns_ = 0;
   int rearms_without_edge_ = 0;
   bool release_line_ = false;  ///< a sample read failed: re-read to release the latched line

@@ -19,6 +19,7 @@ namespace elbowcal::drivers::lsm6dso {
 inline constexpr uint8_t kI2cAddressSa0Low = 0x6A;   ///< [DS "I2C serial interface": SA0] SA0 = 0 (7-bit)
 inline constexpr uint8_t kI2cAddressSa0High = 0x6B;  ///< [DS "I2C serial interface": SA0] SA0 = 1
 
+inline constexpr uint8_t kFuncCfgAccess = 0x01;   ///< [DS RD FUNC_CFG_ACCESS (01h)] bank select, in every bank
 inline constexpr uint8_t kCounterBdrReg1 = 0x0B;  ///< [DS RD COUNTER_BDR_REG1 (0Bh)]  COUNTER_BDR_REG1
 inline constexpr uint8_t kInt1Ctrl = 0x0D;        ///< [DS RD INT1_CTRL (0Dh)]  INT1_CTRL
 inline constexpr uint8_t kWhoAmI = 0x0F;          ///< [DS RD WHO_AM_I (0Fh)] WHO_AM_I, read-only
@@ -75,6 +76,18 @@ inline constexpr uint8_t kCtrl4SleepG = 0x40;
 inline constexpr uint8_t kCtrl4Int2OnInt1 = 0x20;
 inline constexpr uint8_t kCtrl4I2cDisable = 0x04;
 
+// FUNC_CFG_ACCESS [DS RD FUNC_CFG_ACCESS (01h)]: FUNC_CFG_ACCESS b7 (embedded functions bank), SHUB_REG_ACCESS b6
+// (sensor hub bank); 0x00 selects the user bank, where WHO_AM_I and CTRL3_C are. Zephyr selects it before
+// WHO_AM_I (zephyrproject-rtos/zephyr drivers/sensor/st/lsm6dso/lsm6dso.c, lsm6dso_init_chip(),
+// lsm6dso_mem_bank_set(ctx, LSM6DSO_USER_BANK)); [PID] lsm6dso_mem_bank_set writes the same two bits.
+inline constexpr uint8_t kFuncCfgUserBank = 0x00;
+
+// CTRL9_XL [DS RD CTRL9_XL (18h)]: DEN_X b7, DEN_Y b6, DEN_Z b5, DEN_XL_G b4, DEN_XL_EN b3, DEN_LH b2, I3C_disable b1.
+// [PID] lsm6dso_ctrl9_xl_t.i3c_disable is b1. Every reference sets it: ST's example after the reset
+// (STMicroelectronics/STMems_Standard_C_drivers lsm6dso_STdC/examples/lsm6dso_read_data_polling.c, "Disable I3C
+// interface"), Zephyr before it, because it "stay[s] preserved after s/w reset" (lsm6dso.c, lsm6dso_init_chip()).
+inline constexpr uint8_t kCtrl9I3cDisable = 0x02;
+
 // CTRL8_XL [DS RD CTRL8_XL (17h)]: XL_FS_MODE b1. 0 (default): FS_XL code 01 means +-16 g; 1: code 01 means +-2 g.
 inline constexpr uint8_t kCtrl8XlFsMode = 0x02;
 
@@ -107,6 +120,7 @@ inline constexpr double kTempOffsetDegC = 25.0;   ///< output 0 corresponds to 2
 /// Register name for error messages ("?" for registers this project does not use).
 constexpr const char* register_name(uint8_t reg) {
   switch (reg) {
+    case kFuncCfgAccess: return "FUNC_CFG_ACCESS";
     case kCounterBdrReg1: return "COUNTER_BDR_REG1";
     case kInt1Ctrl: return "INT1_CTRL";
     case kWhoAmI: return "WHO_AM_I";

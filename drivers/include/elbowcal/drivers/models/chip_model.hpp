@@ -113,6 +113,9 @@ class ChipModel : public hal::RegisterDevice {
   virtual bool data_ready_pulsed() const { return false; }
   /// Timed chip events (reset bit self-clearing) up to now.
   virtual void on_time(int64_t /*now_ns*/) {}
+  /// nullptr while the chip answers on its bus; otherwise why it does not (booting, I3C-only mode).
+  /// I2C: every transfer is not acknowledged; SPI (no acknowledge): reads return 0x00, writes are lost.
+  virtual const char* unresponsive_reason(int64_t /*now_ns*/) const { return nullptr; }
 
   /// The chip's ODR changed (0 = power down): restart the sample schedule at now.
   void set_odr(double odr_hz);
@@ -125,6 +128,8 @@ class ChipModel : public hal::RegisterDevice {
   virtual uint8_t next_address(uint8_t reg) const { return static_cast<uint8_t>((reg + 1) & 0x7F); }
   /// Called by the chips' software reset (releases an until_reset stuck line).
   void on_software_reset();
+  /// The data-ready pin's level as the board sees it now (including a stuck line).
+  bool pin_high() const { return line_level_ || stuck_; }
   void full_reset();
 
   const hal::MonotonicClock& clock_;
@@ -148,6 +153,8 @@ class ChipModel : public hal::RegisterDevice {
 
   bool pop_edge(hal::EdgeEvent& event);
   hal::BusStatus injected_failure();
+  /// The chip does not answer (see unresponsive_reason): the transfer's status.
+  hal::BusStatus unresponsive(const char* why, std::span<uint8_t> read_out);
 
   Line line_;
   char line_name_[64] = {};

@@ -5,7 +5,15 @@
 // +-32767/-32768); BDU (a pair is not updated between reading its LSB and its MSB); IF_INC
 // (auto-increment, else the same register repeats); STATUS_REG XLDA/GDA/TDA cleared by reading the
 // outputs; INT1 data-ready (DRDY_XL/DRDY_G) latched or pulsed (COUNTER_BDR_REG1 b7).
-// Not emulated: FIFO, embedded functions, filters, self-test, OIS, sensor hub (they read as 0).
+// Start-up faults (issue 17): a boot time after power-up during which the chip does not answer;
+// register banks (FUNC_CFG_ACCESS 0x01: with the embedded-functions or sensor-hub bank selected,
+// 0x02..0x7F reach that bank, where WHO_AM_I and CTRL3_C are not); I3C-only mode: a SW_RESET written
+// while the INT1 pin is high and I3C is enabled (CTRL9_XL I3C_disable = 0) leaves the chip deaf on
+// I2C/SPI until power_cycle() (Linux st_lsm6dsx_core.c, st_lsm6dsx_reset_device(): "If the first
+// interrupt line is asserted during hw reset the device will work in I3C-only mode"). CTRL9_XL's
+// I3C_disable survives SW_RESET (Zephyr drivers/sensor/st/lsm6dso/lsm6dso.c, lsm6dso_init_chip():
+// "I3C disable stay preserved after s/w reset"); power-on value 0xE0 [DS Registers address map].
+// Not emulated: FIFO, embedded functions, filters, self-test, OIS, sensor hub (their banks only store).
 // Sensitivities are transcribed from the datasheet independently of the driver's tables, so a typo
 // in either shows up in the tests.
 #pragma once
@@ -37,7 +45,15 @@ struct Lsm6dsoModelParams {
   bool lsm6dso32 = false;               ///< LSM6DSO32 full scales (+-4..32 g) instead of +-2..16 g
   int64_t reset_duration_ns = 50'000;   ///< SW_RESET busy time [ns] (model assumption)
   int64_t boot_duration_ns = 10'000'000;  ///< BOOT busy time [ns] (model assumption)
+  /// After power-up (construction, power_cycle()) the chip does not answer for this long [ns].
+  /// 0: at once (register-level tests). The simulated board uses kLsm6dsoPowerOnBootNs.
+  int64_t power_on_boot_ns = 0;
 };
+
+/// The boot time ST's examples wait after power-up before the first access: BOOT_TIME = 10 ms
+/// (STMicroelectronics/STMems_Standard_C_drivers, lsm6dso_STdC/examples/lsm6dso_read_data_polling.c,
+/// "Wait sensor boot time"). The model takes it as the time the chip is really busy.
+inline constexpr int64_t kLsm6dsoPowerOnBootNs = 10'000'000;
 
 class Lsm6dsoModel final : public ChipModel {
  public:
@@ -52,6 +68,9 @@ class Lsm6dsoModel final : public ChipModel {
   void saturate_next_samples(int count) { saturate_count_ = count; }
   /// Change the identity (survives resets).
   void set_who_am_i(uint8_t value);
+  /// Remove and restore the supply: power-on values (CTRL9_XL 0xE0 too), out of I3C-only mode,
+  /// then power_on_boot_ns of silence.
+  void power_cycle();
 
   // --- inspection ---
   /// Sensitivities of the current configuration [SI unit per LSB].
@@ -59,6 +78,15 @@ class Lsm6dsoModel final : public ChipModel {
   double gyro_rad_s_per_lsb() const;
   /// Raw codes of the last generated sample: temp, gyro x/y/z, accel x/y/z.
   const std::array<int16_t, 7>& last_raw() const { return latest_; }
+  /// The chip took a SW_RESET with INT1 high and I3C enabled: deaf on I2C/SPI until power_cycle().
+  bool i3c_only() const { return i3c_only_; }
+  /// SW_RESETs written so far, and the INT1 pin level / CTRL9_XL at the latest one.
+  uint64_t software_resets() const { return resets_; }
+  bool int1_high_at_last_reset() const { return int1_high_at_reset_; }
+  uint64_t resets_with_int1_high() const { return resets_int1_high_; }
+  uint8_t ctrl9_xl_at_last_reset() const { return ctrl9_at_reset_; }
+  /// FUNC_CFG_ACCESS (0x01) as written: bit 7 embedded functions, bit 6 sensor hub.
+  uint8_t bank_select() const { return regs_[0x01]; }
 
  private:
   void load_defaults() override;
@@ -71,10 +99,20 @@ class Lsm6dsoModel final : public ChipModel {
   bool data_ready_level() const override;
   bool data_ready_pulsed() const override;
   void on_time(int64_t now_ns) override;
+  const char* unresponsive_reason(int64_t now_ns) const override;
+  bool user_bank() const { return (regs_[0x01] & 0xC0) == 0; }
   void update_odr();
   void publish(int pair);
+  void software_reset(int64_t now_ns);
 
   Lsm6dsoModelParams params_;
+  std::array<uint8_t, kRegisterCount> other_bank_{};  ///< embedded-functions / sensor-hub bank (stores only)
+  int64_t boot_until_ns_ = 0;
+  bool i3c_only_ = false;
+  uint64_t resets_ = 0;
+  uint64_t resets_int1_high_ = 0;
+  bool int1_high_at_reset_ = false;
+  uint8_t ctrl9_at_reset_ = 0;
   ImuPhysical physical_;
   ImuMotionSource* source_ = nullptr;
   int saturate_count_ = 0;
