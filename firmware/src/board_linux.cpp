@@ -26,7 +26,11 @@ bool open_imu(const Config& cfg, const ImuConfig& ic, const char* label, const h
     error = std::string(label) + " LSM6DSO bus: " + err.c_str();
     return false;
   }
-  hw.imu = std::make_unique<drivers::Lsm6dso>(*hw.imu_bus, clock);
+  drivers::Lsm6dsoParams imu_params;
+  imu_params.variant = drivers::find_lsm6dso_variant(ic.variant);  // validated by the config
+  hw.imu = std::make_unique<drivers::Lsm6dso>(*hw.imu_bus, clock, imu_params);
+  hw.imu_mount = ic.imu_mount;
+  hw.mag_mount = ic.mag_mount;
   if (ic.mag_enabled) {
     hw.mag_bus = open_bus(cfg, ic.mag_address, ic.mag_spi_device, err);
     if (!hw.mag_bus) {

@@ -22,8 +22,10 @@ using drivers::models::ImuPhysical;
 /// simulator's error model (bias, white noise). Called by the models on the acquisition thread only.
 class SimulatedMotion final : public drivers::models::ImuMotionSource, public drivers::models::MagFieldSource {
  public:
-  SimulatedMotion(const sim::ArmSimulator& simulator, sim::Sensor sensor, int64_t origin_ns, uint64_t seed)
+  SimulatedMotion(const sim::ArmSimulator& simulator, sim::Sensor sensor, int64_t origin_ns, uint64_t seed,
+                  const Mat3& mag_chip_mount)
       : sim_(simulator),
+        board_to_mag_chip_(mag_chip_mount.transpose()),
         sensor_(sensor),
         origin_ns_(origin_ns),
         imu_noise_(simulator.params().noise, sim::mix_seed(seed, sensor == sim::Sensor::upper ? 101 : 102)),
@@ -41,7 +43,8 @@ class SimulatedMotion final : public drivers::models::ImuMotionSource, public dr
   }
   Vec3 field_uT_at(int64_t t_ns) override {
     const sim::SensorTruth truth = truth_at(t_ns);
-    return mag_noise_.apply(Vec3::Zero(), Vec3::Zero(), truth.mag_uT, true, 0.0).mag;
+    // The simulator's field is in the IMU's (board) axes; the chip sees it in its own.
+    return board_to_mag_chip_ * mag_noise_.apply(Vec3::Zero(), Vec3::Zero(), truth.mag_uT, true, 0.0).mag;
   }
 
  private:
@@ -50,6 +53,7 @@ class SimulatedMotion final : public drivers::models::ImuMotionSource, public dr
     return sensor_ == sim::Sensor::upper ? s.upper : s.fore;
   }
   const sim::ArmSimulator& sim_;
+  Mat3 board_to_mag_chip_;
   sim::Sensor sensor_;
   int64_t origin_ns_;
   sim::ImuNoise imu_noise_;
@@ -122,13 +126,20 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
   for (int i = 0; i < 2; ++i) {
     const hal::BusKind kind = cfg.bus_type == BusType::i2c ? hal::BusKind::i2c : hal::BusKind::spi;
     simulation->motion[i] = std::make_unique<SimulatedMotion>(
-        simulation->simulator, i == 0 ? sim::Sensor::upper : sim::Sensor::fore, origin_ns, options.seed);
+        simulation->simulator, i == 0 ? sim::Sensor::upper : sim::Sensor::fore, origin_ns, options.seed,
+        options.mag_chip_mount);
     drivers::models::Lsm6dsoModelParams imu_params;
     imu_params.bus = {imu_bus_names[i], imu_cfg[i]->address, kind, drift(drift_rng)};
+    imu_params.power_on_boot_ns = options.imu_boot_ns;  // the chips power up with the board
+    imu_params.lsm6dso32 = imu_cfg[i]->variant == "LSM6DSO32";
     simulation->imu_model[i] = std::make_unique<drivers::models::Lsm6dsoModel>(clk, imu_params);
     simulation->imu_model[i]->set_motion_source(simulation->motion[i].get());
     hw[i]->label = labels[i];
-    hw[i]->imu = std::make_unique<drivers::Lsm6dso>(*simulation->imu_model[i], clk);
+    drivers::Lsm6dsoParams driver_params;
+    driver_params.variant = drivers::find_lsm6dso_variant(imu_cfg[i]->variant);
+    hw[i]->imu = std::make_unique<drivers::Lsm6dso>(*simulation->imu_model[i], clk, driver_params);
+    hw[i]->imu_mount = imu_cfg[i]->imu_mount;
+    hw[i]->mag_mount = imu_cfg[i]->mag_mount;
     hw[i]->data_ready = &simulation->imu_model[i]->data_ready_line();
     board.sim_imu_model[i] = simulation->imu_model[i].get();
     if (imu_cfg[i]->mag_enabled) {

@@ -10,6 +10,9 @@
 
 #include <toml++/toml.h>
 
+#include "elbowcal/drivers/lsm6dso.hpp"
+#include "elbowcal/firmware/mount.hpp"
+
 // GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+(const char*, string&&)
 // (GCC bug 105651); this file only builds error messages that way, off the tick path.
 #if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
@@ -155,6 +158,50 @@ class Validator {
     (void)found;
   }
 
+  /// A mount matrix: "x,-y,z" signed axes or [[a,b,c],[d,e,f],[g,h,i]]; it must be a rotation.
+  void get_mount(const toml::table* t, const std::string& path, std::string_view key, Mat3& out) {
+    declare(path, std::string(key));
+    const toml::node* n = find(t, key);
+    if (n == nullptr) return;
+    const std::string name = path_join(path, key);
+    Mat3 m = Mat3::Zero();
+    if (auto text = n->value_exact<std::string>()) {
+      const std::string why = parse_axes(*text, m);
+      if (!why.empty()) {
+        error_at(n->source(), "'" + name + "' = \"" + *text + "\" " + why);
+        return;
+      }
+    } else if (const toml::array* rows = n->as_array(); rows != nullptr && rows->size() == 3) {
+      for (std::size_t r = 0; r < 3; ++r) {
+        const toml::array* row = (*rows)[r].as_array();
+        if (row == nullptr || row->size() != 3) {
+          error_at(n->source(), "'" + name + "' row " + std::to_string(r + 1) + " must be an array of 3 numbers");
+          return;
+        }
+        for (std::size_t c = 0; c < 3; ++c) {
+          const toml::node& v = (*row)[c];
+          if (auto d = v.value<double>(); d && (v.is_integer() || v.is_floating_point())) {
+            m(static_cast<int>(r), static_cast<int>(c)) = *d;
+          } else {
+            error_at(v.source(), "'" + name + "' row " + std::to_string(r + 1) + " must hold numbers, not " +
+                                     type_name(v));
+            return;
+          }
+        }
+      }
+    } else {
+      error_at(n->source(), "'" + name + "' must be signed axes such as \"y,-x,z\" or 3 rows of 3 numbers, not " +
+                                type_name(*n));
+      return;
+    }
+    const std::string why = check_mount(m);
+    if (!why.empty()) {
+      error_at(n->source(), "'" + name + "' " + why);
+      return;
+    }
+    out = m;
+  }
+
   /// Reports every key of t not declared under path.
   void finish_section(const toml::table* t, const std::string& path) {
     if (t == nullptr) return;
@@ -215,6 +262,11 @@ void read_imu(Validator& val, const toml::table* imu, const std::string& path, I
   val.get_string(t, path, "mag_spi_device", out.mag_spi_device,
                  [](const std::string& v) { return check_device_path(v, "/dev/spidev"); });
   val.get_int_as(t, path, "int1_line", 0, 511, out.int1_line);
+  val.get_string(t, path, "variant", out.variant, [](const std::string& v) -> std::string {
+    return drivers::find_lsm6dso_variant(v) != nullptr ? "" : "must be \"LSM6DSO\", \"LSM6DSOX\" or \"LSM6DSO32\"";
+  });
+  val.get_mount(t, path, "imu_mount", out.imu_mount);
+  val.get_mount(t, path, "mag_mount", out.mag_mount);
   val.finish_section(t, path);
 }
 

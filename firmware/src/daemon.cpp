@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -48,6 +49,7 @@ bool Acquisition::start_chips(std::string& error) {
       error = std::string(h->label) + ": no LSM6DSO or no data-ready line configured";
       return false;
     }
+    h->imu->set_data_ready_line(h->data_ready);  // INT1 is checked low through the GPIO before each reset
     if (!h->imu->start()) {
       error = std::string(h->label) + " LSM6DSO: " + h->imu->last_error();
       return false;
@@ -64,6 +66,10 @@ void Acquisition::read_imu(int which, int64_t edge_ns) {
   ImuHardware& h = *imus_[which];
   drivers::ImuReading reading;
   if (h.imu->on_data_ready(edge_ns, reading) != drivers::ReadStatus::sample) return;
+  const drivers::ScaleCheck& scale = h.imu->scale_check();
+  if (scale.state == drivers::ScaleCheck::State::mismatch)
+    status_.scale_mismatch_permille[which].store(static_cast<int>(std::lround(scale.ratio * 1000.0)),
+                                                 std::memory_order_relaxed);
   if (h.mag) {
     // The magnetometer runs on its own rate (155 Hz); it is polled at each IMU sample and held, so
     // every IMU sample carries the newest field (documented in docs/firmware.md).
@@ -77,10 +83,10 @@ void Acquisition::read_imu(int which, int64_t edge_ns) {
   AcqRecord record;
   record.imu = static_cast<uint8_t>(which);
   record.sample.t_ns = reading.t_ns;
-  record.sample.imu.gyr_rad_s = reading.gyr_rad_s;
-  record.sample.imu.acc_m_s2 = reading.acc_m_s2;
+  record.sample.imu.gyr_rad_s = h.imu_mount * reading.gyr_rad_s;  // chip axes -> board axes
+  record.sample.imu.acc_m_s2 = h.imu_mount * reading.acc_m_s2;
   if (h.mag) {
-    record.sample.imu.mag = held_mag_[which].mag;
+    record.sample.imu.mag = h.mag_mount * held_mag_[which].mag;
     record.sample.imu.has_mag = true;
   }
   ring_.push(record);  // never blocks: a full ring drops and counts (reported by the tick thread)
@@ -88,6 +94,12 @@ void Acquisition::read_imu(int which, int64_t edge_ns) {
 }
 
 void Acquisition::step(int64_t timeout_ns) {
+  // A driver re-initialising runs one short step per wake-up: wake when its next step is due.
+  const int64_t now = clock_.now_ns();
+  for (const ImuHardware* h : imus_) {
+    timeout_ns = std::min(timeout_ns, std::max<int64_t>(0, h->imu->next_init_step_ns() - now));
+    if (h->mag) timeout_ns = std::min(timeout_ns, std::max<int64_t>(0, h->mag->next_init_step_ns() - now));
+  }
   hal::EdgeEventSource* lines[2] = {imus_[0]->data_ready, imus_[1]->data_ready};
   std::size_t which = 0;
   hal::EdgeEvent event;
@@ -478,6 +490,7 @@ int Daemon::run() {
   bool led_on = false;
   bool led_known = false;
   bool fault_reported = false;
+  bool scale_reported[2] = {false, false};
   const int64_t duration_ns = static_cast<int64_t>(std::llround(options_.duration_s * 1e9));
   const int64_t stop_at_ns = first_tick_ns + duration_ns;
   int exit_code = ok ? 0 : 1;
@@ -513,6 +526,16 @@ int Daemon::run() {
       std::fprintf(stderr, "elbowd: fault: %s\n", *why ? why : "no samples paired for 0.5 s (a sensor stalled)");
     }
     fault_reported = fault;
+    for (int i = 0; i < 2; ++i) {
+      const int permille = status_->scale_mismatch_permille[i].load(std::memory_order_relaxed);
+      if (permille == 0 || scale_reported[i]) continue;
+      scale_reported[i] = true;
+      const ImuHardware& h = i == 0 ? board_.upper : board_.fore;
+      std::fprintf(stderr,
+                   "elbowd: %s %s: |acc| at rest reads %.2f g, expected 1 g: the chip is not the configured variant "
+                   "(LSM6DSO, LSM6DSOX and LSM6DSO32 all read WHO_AM_I 0x6c); check imu.%s.variant\n",
+                   h.label, h.imu->variant().name, permille * 1e-3, h.label);
+    }
     if (board_.led) {
       const auto state = static_cast<TrackerState>(status_->tracker_state.load(std::memory_order_relaxed));
       const bool level = led_level(led_mode(state, fault), now);

@@ -9,6 +9,8 @@
 #include "elbowcal/firmware/board.hpp"
 #include "elbowcal/firmware/config.hpp"
 #include "elbowcal/firmware/daemon.hpp"
+#include "elbowcal/firmware/mount.hpp"
+#include "elbowcal/firmware/mount_check.hpp"
 #include "elbowcal/firmware/pairing.hpp"
 
 namespace {
@@ -25,12 +27,16 @@ void print_usage(std::FILE* f) {
                "usage: elbowd [--config FILE] [output options]            run on the board\n"
                "       elbowd --simulate [--duration S] [--seed N] [--speed X] [--config FILE] [output options]\n"
                "       elbowd --check-config FILE                         validate FILE, exit 0 (valid) or 1\n"
+               "       elbowd --check-mounting [--duration S] [--config FILE] [--simulate ...]\n"
+               "                          turn the board by hand; report whether each magnetometer and\n"
+               "                          accelerometer agrees with its gyro (exit 0) or not (exit 1)\n"
                "options:\n"
                "  --config FILE      TOML configuration (default %s; --simulate: built-in defaults)\n"
                "  --simulate         run on register-level chip models fed by the arm simulator\n"
                "  --duration S       stop after S seconds of (simulated) time (default: until SIGTERM/SIGINT)\n"
                "  --seed N           simulator seed (default 1)\n"
                "  --speed X          simulated seconds per real second, (0, 1000] (default 1 = real time)\n"
+               "  --sim-mag-mount AXES  simulated board: the LIS3MDLs sit rotated, e.g. \"y,-x,z\" (v_board = M v_chip)\n"
                "  --stdout FORMAT    csv | json | none (overrides output.stdout)\n"
                "  --full-precision   numbers in the shortest form that reads back bit-exactly\n"
                "  --raw-log PATH     write the raw-data log to PATH (must not exist)\n"
@@ -84,6 +90,8 @@ int main(int argc, char** argv) {
   std::string udp_override;
   bool no_realtime = false;
   bool quiet = false;
+  bool check_mounting = false;
+  std::string sim_mag_mount;
 
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -104,6 +112,11 @@ int main(int argc, char** argv) {
       check_path = v;
     } else if (arg == "--simulate") {
       simulate = true;
+    } else if (arg == "--check-mounting") {
+      check_mounting = true;
+    } else if (arg == "--sim-mag-mount") {
+      if (!(v = value("--sim-mag-mount"))) return usage_error("--sim-mag-mount needs signed axes such as y,-x,z");
+      sim_mag_mount = v;
     } else if (arg == "--duration") {
       if (!(v = value("--duration")) || !parse_double(v, duration_s) || !(duration_s > 0.0) || duration_s > 1e7)
         return usage_error("--duration needs a number of seconds > 0");
@@ -147,6 +160,13 @@ int main(int argc, char** argv) {
     if (speed != 1.0 || seed != 1) return usage_error("--seed and --speed need --simulate");
   }
   if (!raw_log_path.empty() && no_raw_log) return usage_error("--raw-log and --no-raw-log exclude each other");
+  elbowcal::Mat3 sim_mag_matrix = elbowcal::Mat3::Identity();
+  if (!sim_mag_mount.empty()) {
+    if (!simulate) return usage_error("--sim-mag-mount needs --simulate");
+    std::string why = parse_axes(sim_mag_mount, sim_mag_matrix);
+    if (why.empty()) why = check_mount(sim_mag_matrix);
+    if (!why.empty()) return usage_error("--sim-mag-mount \"" + sim_mag_mount + "\" " + why);
+  }
 
   Config config;
   const bool have_config_file = !config_path.empty() || !simulate;
@@ -181,6 +201,7 @@ int main(int argc, char** argv) {
     SimulationOptions so;
     so.seed = seed;
     so.speed = speed;
+    so.mag_chip_mount = sim_mag_matrix;
     opened = open_simulated_board(config, so, board, error);
   } else {
     opened = open_linux_board(config, board, error);
@@ -189,6 +210,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "elbowd: %s\n", error.c_str());
     return kExitRuntime;
   }
+
+  if (check_mounting) return run_mount_check(board, duration_s > 0.0 ? duration_s : 30.0, stdout);
 
   DaemonOptions options;
   options.config = config;

@@ -33,6 +33,8 @@ struct ImuHardware {
   std::unique_ptr<drivers::Lis3mdl> mag;            ///< nullptr: 6D
   hal::EdgeEventSource* data_ready = nullptr;       ///< INT1 line (owned below or by a chip model)
   std::unique_ptr<hal::EdgeEventSource> owned_data_ready;
+  Mat3 imu_mount = Mat3::Identity();                ///< v_board = M v_chip for gyro and accelerometer
+  Mat3 mag_mount = Mat3::Identity();                ///< v_board = M v_chip for the magnetometer
 };
 
 struct Board {
@@ -65,6 +67,11 @@ struct SimulationOptions {
   double max_drift_ppm = 2000.0;  ///< each chip's clock error uniform in +-this [ppm]
   bool manual_clock = false;  ///< tests: a hal::ManualClock (time moves only through sleeps) instead
                               ///< of the ScaledClock; only for single-threaded use
+  /// How the simulated LIS3MDLs really sit on the board (v_board = M v_chip; --sim-mag-mount): the
+  /// config's mag_mount must match it for the field to reach the tracker in the IMU's axes.
+  Mat3 mag_chip_mount = Mat3::Identity();
+  /// LSM6DSO power-on boot time of the models [ns] (models::kLsm6dsoPowerOnBootNs).
+  int64_t imu_boot_ns = 10'000'000;
 };
 
 /// Builds the simulated board: chip models on simulated buses, fed by sim::ArmSimulator through their

@@ -22,6 +22,11 @@ struct ImuConfig {
   uint8_t mag_address = 0x1C;        ///< LIS3MDL I2C address (0x1C or 0x1E); i2c only
   std::string mag_spi_device;        ///< LIS3MDL spidev node; spi only
   unsigned int1_line = 17;           ///< GPIO line of the LSM6DSO's INT1 (data-ready) on gpio.chip
+  std::string variant = "LSM6DSO";   ///< "LSM6DSO", "LSM6DSOX" or "LSM6DSO32" (all read WHO_AM_I 0x6C)
+  /// Mount matrices (firmware/mount.hpp): v_board = M v_chip. imu_mount for the LSM6DSO's gyro and
+  /// accelerometer, mag_mount for the LIS3MDL. Config: "x,y,z" style signed axes or 3 rows of 3.
+  Mat3 imu_mount = Mat3::Identity();
+  Mat3 mag_mount = Mat3::Identity();
 };
 
 struct Config {
@@ -30,8 +35,8 @@ struct Config {
   std::string i2c_device = "/dev/i2c-1";  ///< i2c-dev node (Pi: I2C1 on GPIO2/3)
   uint32_t spi_speed_hz = 8'000'000; ///< SPI clock [Hz], 100 kHz..10 MHz
   // [imu.upper], [imu.fore]
-  ImuConfig upper{0x6A, "/dev/spidev0.0", false, 0x1C, "", 17};  ///< IMU1, upper arm
-  ImuConfig fore{0x6B, "/dev/spidev0.1", false, 0x1E, "", 27};   ///< IMU2, forearm
+  ImuConfig upper{0x6A, "/dev/spidev0.0", false, 0x1C, "", 17, "LSM6DSO", Mat3::Identity(), Mat3::Identity()};
+  ImuConfig fore{0x6B, "/dev/spidev0.1", false, 0x1E, "", 27, "LSM6DSO", Mat3::Identity(), Mat3::Identity()};
   // [gpio]
   std::string gpio_chip = "gpiochip0";  ///< GPIO character device ("gpiochip0" or "/dev/gpiochip0")
   int button_line = 22;              ///< zero-pose button line; -1 = no button

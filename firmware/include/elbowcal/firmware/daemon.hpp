@@ -66,6 +66,8 @@ struct SharedStatus {
   std::atomic<uint64_t> acq_wait_errors{0};       ///< wait_any_edge errors
   std::atomic<uint64_t> rezeros{0};               ///< re-zero requests applied
   std::atomic<int64_t> last_output_clock_ns{0};   ///< clock time of the newest tick with an output
+  /// |acc| at rest / g in 1/1000 when an IMU's scale check found a mismatch (0: none; acquisition)
+  std::atomic<int> scale_mismatch_permille[2] = {0, 0};
 };
 
 // ------------------------------------------------------------------------------------------------
