@@ -43,7 +43,8 @@ void reinit_stall(double seconds) {
     return;
   }
   std::vector<int64_t> init_ns;  // service() calls made while resetting or configuring
-  int64_t worst_ns = 0, worst_read_ns = 0;
+  int64_t worst_ns = 0, worst_read_ns = 0, worst_init_ns = 0;
+  uint64_t worst_init_transfers = 0;
   uint64_t worst_transfers = 0;
   const int64_t end = clock.now_ns() + static_cast<int64_t>(seconds * 1e9);
   int64_t next_fault = clock.now_ns() + 250'000'000;
@@ -74,7 +75,11 @@ void reinit_stall(double seconds) {
     const int64_t dt = wall_ns() - t0;
     worst_ns = std::max(worst_ns, dt);
     worst_transfers = std::max(worst_transfers, model.transfers() - n0);
-    if (initialising) init_ns.push_back(dt);
+    if (initialising) {
+      init_ns.push_back(dt);
+      worst_init_ns = std::max(worst_init_ns, dt);
+      worst_init_transfers = std::max(worst_init_transfers, model.transfers() - n0);
+    }
   }
   std::sort(init_ns.begin(), init_ns.end());
   const drv::DriverCounters& c = imu.counters();
@@ -88,10 +93,10 @@ void reinit_stall(double seconds) {
                 static_cast<double>(init_ns[init_ns.size() * 99 / 100]) * 1e-3,
                 static_cast<double>(init_ns.back()) * 1e-3);
   }
-  std::printf("  worst service() of the run %.1f us, worst on_data_ready() %.1f us, most bus transfers in one "
-              "service() %llu\n",
-              static_cast<double>(worst_ns) * 1e-3, static_cast<double>(worst_read_ns) * 1e-3,
-              static_cast<unsigned long long>(worst_transfers));
+  std::printf("  most bus transfers in one service(): %llu during re-init, %llu over the whole run\n",
+              static_cast<unsigned long long>(worst_init_transfers), static_cast<unsigned long long>(worst_transfers));
+  std::printf("  worst service() of the whole run %.1f us (host scheduling included), worst on_data_ready() %.1f us\n",
+              static_cast<double>(worst_ns) * 1e-3, static_cast<double>(worst_read_ns) * 1e-3);
 }
 
 void power_up_to_first_pair() {

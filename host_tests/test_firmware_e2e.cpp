@@ -364,6 +364,27 @@ TEST(FirmwareE2E, CheckConfigExitCodes) {
 
 namespace {
 
+TEST(FirmwareE2E, CheckMountingReportsARotatedSimulatedMagnetometer) {
+  TempDir dir;
+  { std::ofstream(dir / "9d.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"; }
+  const std::vector<std::string> args = {kElbowd, "--simulate", "--check-mounting", "--duration", "40",
+                                         "--sim-mag-mount", "y,-x,z", "--config", dir / "9d.toml"};
+  EXPECT_EQ(run(args, dir / "o", dir / "e"), 1) << read_file(dir / "e");
+  const std::string report = read_file(dir / "o");
+  EXPECT_NE(report.find("fore: magnetometer vs gyro: DISAGREES"), std::string::npos) << report;
+  EXPECT_NE(report.find("set imu.fore.mag_mount = \"y,-x,z\""), std::string::npos) << report;
+  {
+    std::ofstream(dir / "9d-mounted.toml") << "[imu.upper]\nmag_enabled = true\nmag_mount = \"y,-x,z\"\n"
+                                              "[imu.fore]\nmag_enabled = true\nmag_mount = \"y,-x,z\"\n";
+  }
+  std::vector<std::string> fixed = args;
+  fixed.back() = dir / "9d-mounted.toml";
+  EXPECT_EQ(run(fixed, dir / "o", dir / "e"), 0) << read_file(dir / "o") << read_file(dir / "e");
+  EXPECT_NE(read_file(dir / "o").find("all chips agree with their gyro"), std::string::npos) << read_file(dir / "o");
+  EXPECT_EQ(run({kElbowd, "--sim-mag-mount", "x,y,-z", "--simulate"}, dir / "o", dir / "e"), 2);
+  EXPECT_NE(read_file(dir / "e").find("is a reflection"), std::string::npos) << read_file(dir / "e");
+}
+
 TEST(FirmwareE2E, MissingBusIsAClearErrorNotACrash) {
   // The shipped config on a host without the Pi's I2C bus: elbowd must name the device and exit 1.
   if (exists("/dev/i2c-1")) GTEST_SKIP() << "/dev/i2c-1 exists: this host has real hardware";

@@ -93,7 +93,7 @@ Lsm6dso::Lsm6dso(hal::RegisterDevice& device, const hal::MonotonicClock& clock, 
 
   settings_ = lsm6dso_configuration(odr.code, acc.fs_code, gyr.fs_code);
   table_ = settings_;
-  boot_wait_ns_ = params.boot_wait_ns;
+  boot_done_ns_ = clock.now_ns() + params.boot_wait_ns;  // from power-up (construction), not from start()
 }
 
 bool Lsm6dso::start() {

@@ -193,7 +193,7 @@ void RegisterDriver::init_step(int64_t now_ns) {
 bool RegisterDriver::run_init() {
   init_attempts_ = 0;
   state_ = DriverState::reset;
-  begin_steps(clock_.now_ns() + boot_wait_ns_);
+  begin_steps(boot_done_ns_);
   while (state_ == DriverState::reset || state_ == DriverState::configure) {
     const int64_t now = clock_.now_ns();
     if (now < resume_at_ns_) {

@@ -131,7 +131,8 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
     drivers::models::Lsm6dsoModelParams imu_params;
     imu_params.bus = {imu_bus_names[i], imu_cfg[i]->address, kind, drift(drift_rng)};
     imu_params.power_on_boot_ns = options.imu_boot_ns;  // the chips power up with the board
-    imu_params.lsm6dso32 = imu_cfg[i]->variant == "LSM6DSO32";
+    const std::string chip = options.imu_chip_variant != nullptr ? options.imu_chip_variant : imu_cfg[i]->variant;
+    imu_params.lsm6dso32 = chip == "LSM6DSO32";
     simulation->imu_model[i] = std::make_unique<drivers::models::Lsm6dsoModel>(clk, imu_params);
     simulation->imu_model[i]->set_motion_source(simulation->motion[i].get());
     hw[i]->label = labels[i];

@@ -37,6 +37,7 @@ void print_usage(std::FILE* f) {
                "  --seed N           simulator seed (default 1)\n"
                "  --speed X          simulated seconds per real second, (0, 1000] (default 1 = real time)\n"
                "  --sim-mag-mount AXES  simulated board: the LIS3MDLs sit rotated, e.g. \"y,-x,z\" (v_board = M v_chip)\n"
+               "  --check-mounting   see above; default --duration 30; with --simulate on a manual clock\n"
                "  --stdout FORMAT    csv | json | none (overrides output.stdout)\n"
                "  --full-precision   numbers in the shortest form that reads back bit-exactly\n"
                "  --raw-log PATH     write the raw-data log to PATH (must not exist)\n"
@@ -165,7 +166,11 @@ int main(int argc, char** argv) {
     if (!simulate) return usage_error("--sim-mag-mount needs --simulate");
     std::string why = parse_axes(sim_mag_mount, sim_mag_matrix);
     if (why.empty()) why = check_mount(sim_mag_matrix);
-    if (!why.empty()) return usage_error("--sim-mag-mount \"" + sim_mag_mount + "\" " + why);
+    if (!why.empty()) {
+      std::string message = "--sim-mag-mount \"";  // appended, not "x" + string + "y" (GCC 12 -Wrestrict)
+      message.append(sim_mag_mount).append("\" ").append(why);
+      return usage_error(message);
+    }
   }
 
   Config config;
@@ -202,6 +207,9 @@ int main(int argc, char** argv) {
     so.seed = seed;
     so.speed = speed;
     so.mag_chip_mount = sim_mag_matrix;
+    // --check-mounting is single-threaded: on the simulated board it runs on a manual clock (time
+    // jumps through the waits), as fast as the host computes and without lost samples.
+    so.manual_clock = check_mounting;
     opened = open_simulated_board(config, so, board, error);
   } else {
     opened = open_linux_board(config, board, error);

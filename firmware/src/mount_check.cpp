@@ -33,7 +33,8 @@ Vec3 smoothed(const std::vector<Vec3>& v, std::size_t i) {
 
 }  // namespace
 
-VectorAgreement MountCheck::agreement(const std::vector<Mat3>& orientation, const std::vector<Vec3>& v,
+VectorAgreement MountCheck::agreement(const std::vector<Mat3>& orientation, const std::vector<int>& gaps,
+                                      const std::vector<Vec3>& v,
                                       const std::vector<bool>& usable, double threshold_deg) const {
   VectorAgreement out;
   std::vector<double> errors;
@@ -48,6 +49,7 @@ VectorAgreement MountCheck::agreement(const std::vector<Mat3>& orientation, cons
     while (j < samples_.size() && samples_[j].t_ns - samples_[i].t_ns < window_ns) ++j;
     if (j >= samples_.size()) break;
     if (!usable[i] || !usable[j]) continue;
+    if (gaps[j] != gaps[i]) continue;  // a lost sample inside: the gyro integral is unreliable
     const Mat3 r = orientation[i].transpose() * orientation[j];  // R(t_i <- t_j), board axes
     if (rotation_deg(r) < kMinTurn_deg) continue;
     errors.push_back(angle_deg(smoothed(v, i), r * smoothed(v, j)));
@@ -68,8 +70,10 @@ MountCheckResult MountCheck::evaluate() const {
   if (n < 2) return result;
   // Orientation of the board at each sample relative to the first, from the gyro (board axes).
   std::vector<Mat3> orientation(n, Mat3::Identity());
+  std::vector<int> gaps(n, 0);
   for (std::size_t k = 1; k < n; ++k) {
     const double dt = static_cast<double>(samples_[k].t_ns - samples_[k - 1].t_ns) * 1e-9;
+    gaps[k] = gaps[k - 1] + (dt > kMaxSampleGap_s ? 1 : 0);
     const Vec3 w = imu_mount_ * samples_[k].gyr_rad_s;
     const double angle = w.norm() * dt;
     const Mat3 step = angle > 0.0 ? Mat3(Eigen::AngleAxisd(angle, w.normalized())) : Mat3::Identity();
@@ -85,13 +89,13 @@ MountCheckResult MountCheck::evaluate() const {
     have_mag = have_mag && s.has_mag;
     still[k] = std::fabs(acc[k].norm() - kG_m_s2) < 1.0;  // |a| = g: little linear acceleration
   }
-  result.accel = agreement(orientation, acc, still, kAccelAgree_deg);
+  result.accel = agreement(orientation, gaps, acc, still, kAccelAgree_deg);
   result.have_mag = have_mag;
   if (!have_mag) return result;
   auto with_mount = [&](const Mat3& m) {
     std::vector<Vec3> v(n);
     for (std::size_t k = 0; k < n; ++k) v[k] = m * mag_chip[k];
-    return agreement(orientation, v, all, kMagAgree_deg);
+    return agreement(orientation, gaps, v, all, kMagAgree_deg);
   };
   result.mag = with_mount(mag_mount_);
   const Mat3* candidates = signed_axis_rotations();

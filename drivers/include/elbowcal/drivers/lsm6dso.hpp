@@ -75,7 +75,7 @@ struct Lsm6dsoParams {
   int accel_range_g = 16;          ///< accelerometer full scale [g]
   int gyro_range_dps = 2000;       ///< gyroscope full scale [deg/s]
   DriverRetryParams retry;         ///< bounded retries and watchdogs
-  int64_t boot_wait_ns = kLsm6dsoBootWaitNs;  ///< wait before start()'s first access [ns]
+  int64_t boot_wait_ns = kLsm6dsoBootWaitNs;  ///< no access before construction + this [ns]
 };
 
 /// The configuration table (register, bits to set, bits to clear), in the order it is applied after

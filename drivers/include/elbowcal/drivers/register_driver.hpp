@@ -135,7 +135,8 @@ class RegisterDriver {
   ~RegisterDriver() = default;
 
   /// Runs init steps until read or fault (bounded by max_init_attempts), sleeping while a step
-  /// waits; the first step waits boot_wait_ns_ (the chip's boot time after power-up).
+  /// waits; the first step waits until boot_done_ns_ (construction + the chip's boot time: the
+  /// driver is built when the board powers up or the daemon starts, the earliest time known).
   bool run_init();
   /// One step of reset/configure if its resume time has come; updates state_. Never sleeps.
   void init_step(int64_t now_ns);
@@ -189,7 +190,7 @@ class RegisterDriver {
   int64_t fault_since_ns_ = 0;
   int64_t next_config_check_ns_ = 0;
   std::size_t check_index_ = 0;   ///< the table entry the next check slot reads
-  int64_t boot_wait_ns_ = 0;      ///< chip's boot time, waited before start()'s first access [ns]
+  int64_t boot_done_ns_ = 0;      ///< no access before (construction + boot time) [ns]
   int step_ = 0;                  ///< reset: step index; configure: table index
   int64_t resume_at_ns_ = 0;      ///< the next step runs no earlier [ns]
   int probe_tries_ = 0;           ///< failed probes in this attempt

@@ -72,6 +72,9 @@ struct SimulationOptions {
   Mat3 mag_chip_mount = Mat3::Identity();
   /// LSM6DSO power-on boot time of the models [ns] (models::kLsm6dsoPowerOnBootNs).
   int64_t imu_boot_ns = 10'000'000;
+  /// The chip really fitted ("LSM6DSO32" gives the models the DSO32's scales); nullptr: the
+  /// config's imu.*.variant. Tests of the variant check set it differently from the config.
+  const char* imu_chip_variant = nullptr;
 };
 
 /// Builds the simulated board: chip models on simulated buses, fed by sim::ArmSimulator through their

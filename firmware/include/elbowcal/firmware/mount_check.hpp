@@ -48,6 +48,7 @@ inline constexpr double kMinTurn_deg = 20.0;        ///< least rotation in a win
 inline constexpr int kMinWindows = 5;               ///< fewer: "not enough rotation" [count]
 inline constexpr double kMagAgree_deg = 10.0;       ///< median error below this agrees [deg]
 inline constexpr double kAccelAgree_deg = 15.0;     ///< (linear acceleration adds error) [deg]
+inline constexpr double kMaxSampleGap_s = 0.03;     ///< a longer gap (lost samples) voids its windows [s]
 
 class MountCheck {
  public:
@@ -58,7 +59,8 @@ class MountCheck {
   MountCheckResult evaluate() const;
 
  private:
-  VectorAgreement agreement(const std::vector<Mat3>& orientation, const std::vector<Vec3>& v,
+  /// gaps[k]: sample gaps longer than kMaxSampleGap_s before sample k.
+  VectorAgreement agreement(const std::vector<Mat3>& orientation, const std::vector<int>& gaps, const std::vector<Vec3>& v,
                             const std::vector<bool>& usable, double threshold_deg) const;
   Mat3 imu_mount_;
   Mat3 mag_mount_;
