@@ -1,11 +1,13 @@
 // ST LSM6DSO / LSM6DSOX accelerometer + gyroscope driver, written against hal::RegisterDevice only.
 //
 // Use (the firmware's acquisition thread owns the driver, the bus and the INT1 line):
-//   Lsm6dso imu(bus, clock, params);
-//   if (!imu.start()) log(imu.last_error());        // probe, reset, configure (bounded)
+//   Lsm6dso imu(bus, clock, params);                // at power-up: the boot wait counts from here
+//   imu.set_data_ready_line(&int1);                 // INT1 is checked low before every reset
+//   if (!imu.start()) log(imu.last_error());        // boot wait, probe, reset, configure (bounded)
 //   loop: wait for the INT1 edge (hal::wait_any_edge or line.wait_edge, timeout ~ 2 periods)
 //         on edge:   if (imu.on_data_ready(edge.t_ns, reading) == ReadStatus::sample) push(reading)
-//         always:    imu.service();                 // watchdog, periodic config check, recovery
+//         always:    imu.service();                 // watchdog, config check, one re-init step
+//         (wait no longer than imu.next_init_step_ns() while it re-initialises)
 // No heap, no exceptions after construction; the tick path is on_data_ready (one 14-byte burst).
 // FIFO/timestamp mode is not used: every sample is read on its own data-ready edge and stamped with
 // the kernel's edge timestamp (see docs/drivers.md).
