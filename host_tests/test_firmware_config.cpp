@@ -155,6 +155,27 @@ TEST(FirmwareConfig, SeveralErrorsAllReported) {
   ASSERT_EQ(r.errors.size(), 3u) << all_errors(r);
 }
 
+TEST(FirmwareConfig, AControlCharacterInAStringIsAnErrorAtItsKey) {
+  // TOML allows \u0000 and other escapes; a NUL would cut the path short where the OS reads it.
+  const char* cases[] = {"[output]\nraw_log_dir = \"/var/log/a\\u0000b\"\n",
+                         "[output]\nraw_log_dir = \"/var/log/a\\tb\"\n",
+                         "[bus]\ni2c_device = \"/dev/i2c-1\\u001b\"\n"};
+  for (const char* text : cases) {
+    const ConfigResult r = parse_config(text, "ctl.toml");
+    ASSERT_EQ(r.errors.size(), 1u) << text << all_errors(r);
+    EXPECT_EQ(r.errors[0].line, 2u) << all_errors(r);
+    EXPECT_NE(r.errors[0].message.find("contains the control character U+00"), std::string::npos) << all_errors(r);
+  }
+  EXPECT_TRUE(parse_config("[output]\nraw_log_dir = \"/var/log/élbow\"\n", "ok.toml").ok());
+}
+
+TEST(FirmwareConfig, ADirectoryIsNotAConfig) {
+  const ConfigResult r = load_config("/tmp");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.errors[0].to_string().find("/tmp: is a directory, not a config file"), std::string::npos)
+      << r.errors[0].to_string();
+}
+
 TEST(FirmwareConfig, MissingFileIsAnError) {
   const ConfigResult r = load_config("/nonexistent/elbowd.toml");
   ASSERT_FALSE(r.ok());

@@ -358,6 +358,17 @@ TEST(FirmwareE2E, CheckConfigExitCodes) {
   EXPECT_NE(read_file(dir / "e").find("bad.toml:3:1: unknown key 'speed' in [bus]"), std::string::npos)
       << read_file(dir / "e");
   EXPECT_EQ(run({kElbowd, "--bogus"}, dir / "o", dir / "e"), 2);
+  // A directory is no config (it used to be "valid" and run on the defaults).
+  EXPECT_EQ(run({kElbowd, "--check-config", dir.path}, dir / "o", dir / "e"), 1);
+  EXPECT_NE(read_file(dir / "e").find("is a directory, not a config file"), std::string::npos) << read_file(dir / "e");
+  EXPECT_EQ(run({kElbowd, "--config", dir.path, "--simulate", "--duration", "1"}, dir / "o", dir / "e"), 1);
+  EXPECT_NE(read_file(dir / "e").find("is a directory"), std::string::npos) << read_file(dir / "e");
+  // A forgotten value: the next option is not taken as the value.
+  EXPECT_EQ(run({kElbowd, "--simulate", "--raw-log", "--udp", "127.0.0.1:9"}, dir / "o", dir / "e"), 2);
+  EXPECT_NE(read_file(dir / "e").find("--raw-log needs a path (the next argument, '--udp', is an option"),
+            std::string::npos)
+      << read_file(dir / "e");
+  EXPECT_FALSE(exists(dir.path + "/--udp"));
 }
 
 }  // namespace

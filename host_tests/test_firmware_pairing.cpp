@@ -211,6 +211,24 @@ TEST(FirmwarePairing, OutOfOrderSamplesRejected) {
   EXPECT_EQ(pairer.stats().rejected_order, 2u);
 }
 
+TEST(FirmwarePairing, SamplesAgedBeforeTheFirstTickAreNotAnOverflow) {
+  // elbowd's first tick comes ~250 ms after the chips start: 26 samples at 104 Hz, the history holds 16.
+  Pairer pairer;
+  for (int k = 0; k < 26; ++k) {
+    pairer.push_upper({k * 9'600'000LL, {}});
+    pairer.push_fore({k * 9'600'000LL + 1'000'000LL, {}});
+  }
+  EXPECT_EQ(pairer.stats().history_overflow, 0u);
+  EXPECT_EQ(pairer.stats().aged_before_first_tick, 20u);  // 10 per IMU
+  PairedSample ps;
+  int64_t newest = 0;
+  pairer.pair(24 * 9'600'000LL, ps, newest);
+  // From the first tick on, a full history means the tick thread is behind: an overflow.
+  for (int k = 26; k < 26 + 32; ++k) pairer.push_upper({k * 9'600'000LL, {}});
+  EXPECT_GE(pairer.stats().history_overflow, 16u);
+  EXPECT_EQ(pairer.stats().aged_before_first_tick, 20u);
+}
+
 TEST(FirmwarePairing, StartupWaitsForBothStreams) {
   Pairer pairer;
   PairedSample ps;

@@ -2,6 +2,8 @@
 
 #include <arpa/inet.h>
 
+#include <filesystem>
+#include <cstdio>
 #include <fstream>
 #include <functional>
 #include <initializer_list>
@@ -125,6 +127,22 @@ class Validator {
     auto v = n->value_exact<std::string>();
     if (!v) {
       error_at(n->source(), "'" + path_join(path, key) + "' must be a string, not " + type_name(*n));
+      return;
+    }
+    // A NUL would cut a path short where the OS reads it, other control characters are never meant.
+    for (std::size_t i = 0; i < v->size(); ++i) {
+      const unsigned char c = static_cast<unsigned char>((*v)[i]);
+      if (c >= 0x20 && c != 0x7F) continue;
+      char code[16];
+      std::snprintf(code, sizeof code, "U+%04X", static_cast<unsigned>(c));
+      std::string why("'");
+      why += path_join(path, key);
+      why += "' contains the control character ";
+      why += code;
+      why += " at character ";
+      why += std::to_string(i + 1);
+      why += " of the string; paths and names cannot hold control characters";
+      error_at(n->source(), why);
       return;
     }
     if (check) {
@@ -387,6 +405,12 @@ ConfigResult parse_config(const std::string& text, const std::string& file) {
 }
 
 ConfigResult load_config(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    ConfigResult r;
+    r.errors.push_back({path, 0, 0, "is a directory, not a config file (give the path of a .toml file)"});
+    return r;
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     ConfigResult r;

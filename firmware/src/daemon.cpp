@@ -387,11 +387,12 @@ void Daemon::print_summary(const OutputWriter& writer, const TickProcessor& proc
                static_cast<unsigned long long>(s.out_dropped.load()));
   std::fprintf(stderr,
                "elbowd: pairing: paired %llu, held late %llu, skipped startup %llu stalled %llu gap %llu, "
-               "out-of-order %llu, history overflow %llu; re-zeros %llu\n",
+               "out-of-order %llu, history overflow %llu (aged before the first tick %llu); re-zeros %llu\n",
                static_cast<unsigned long long>(p.paired), static_cast<unsigned long long>(p.held_late),
                static_cast<unsigned long long>(p.skipped_startup), static_cast<unsigned long long>(p.skipped_stalled),
                static_cast<unsigned long long>(p.skipped_gap), static_cast<unsigned long long>(p.rejected_order),
-               static_cast<unsigned long long>(p.history_overflow), static_cast<unsigned long long>(s.rezeros.load()));
+               static_cast<unsigned long long>(p.history_overflow),
+               static_cast<unsigned long long>(p.aged_before_first_tick), static_cast<unsigned long long>(s.rezeros.load()));
   const LatencyHistogram& l = writer.latency();
   std::fprintf(stderr, "elbowd: latency data-ready edge -> output line [ms]: p50 %.2f p99 %.2f max %.2f (n = %llu)\n",
                static_cast<double>(l.quantile_ns(0.50)) * 1e-6, static_cast<double>(l.quantile_ns(0.99)) * 1e-6,

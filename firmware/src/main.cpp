@@ -96,57 +96,71 @@ int main(int argc, char** argv) {
 
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
+    // A value that looks like an option is a forgotten value (`--raw-log --udp ...`): refused.
+    bool value_was_option = false;
     auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) return nullptr;
       (void)name;
+      if (i + 1 >= argc) return nullptr;
+      if (std::strncmp(argv[i + 1], "--", 2) == 0) {
+        value_was_option = true;
+        return nullptr;
+      }
       return argv[++i];
+    };
+    auto option_error = [&](const std::string& message) {
+      if (!value_was_option) return usage_error(message);
+      std::string m = message;
+      m += " (the next argument, '";
+      m += argv[i + 1];
+      m += "', is an option, not a value)";
+      return usage_error(m);
     };
     const char* v = nullptr;
     if (arg == "-h" || arg == "--help") {
       print_usage(stdout);
       return kExitOk;
     } else if (arg == "--config") {
-      if (!(v = value("--config"))) return usage_error("--config needs a file");
+      if (!(v = value("--config"))) return option_error("--config needs a file");
       config_path = v;
     } else if (arg == "--check-config") {
-      if (!(v = value("--check-config"))) return usage_error("--check-config needs a file");
+      if (!(v = value("--check-config"))) return option_error("--check-config needs a file");
       check_path = v;
     } else if (arg == "--simulate") {
       simulate = true;
     } else if (arg == "--check-mounting") {
       check_mounting = true;
     } else if (arg == "--sim-mag-mount") {
-      if (!(v = value("--sim-mag-mount"))) return usage_error("--sim-mag-mount needs signed axes such as y,-x,z");
+      if (!(v = value("--sim-mag-mount"))) return option_error("--sim-mag-mount needs signed axes such as y,-x,z");
       sim_mag_mount = v;
     } else if (arg == "--duration") {
       if (!(v = value("--duration")) || !parse_double(v, duration_s) || !(duration_s > 0.0) || duration_s > 1e7)
-        return usage_error("--duration needs a number of seconds > 0");
+        return option_error("--duration needs a number of seconds > 0");
     } else if (arg == "--seed") {
-      if (!(v = value("--seed")) || !parse_u64(v, seed)) return usage_error("--seed needs a non-negative integer");
+      if (!(v = value("--seed")) || !parse_u64(v, seed)) return option_error("--seed needs a non-negative integer");
     } else if (arg == "--speed") {
       if (!(v = value("--speed")) || !parse_double(v, speed) || !(speed > 0.0) || speed > 1000.0)
-        return usage_error("--speed needs a number in (0, 1000]");
+        return option_error("--speed needs a number in (0, 1000]");
     } else if (arg == "--stdout") {
-      if (!(v = value("--stdout"))) return usage_error("--stdout needs csv, json or none");
+      if (!(v = value("--stdout"))) return option_error("--stdout needs csv, json or none");
       stdout_override = v;
       if (stdout_override != "csv" && stdout_override != "json" && stdout_override != "none")
-        return usage_error("--stdout must be csv, json or none, not \"" + stdout_override + "\"");
+        return option_error("--stdout must be csv, json or none, not \"" + stdout_override + "\"");
     } else if (arg == "--full-precision") {
       full_precision = true;
     } else if (arg == "--raw-log") {
-      if (!(v = value("--raw-log")) || !*v) return usage_error("--raw-log needs a path");
+      if (!(v = value("--raw-log")) || !*v) return option_error("--raw-log needs a path");
       raw_log_path = v;
     } else if (arg == "--no-raw-log") {
       no_raw_log = true;
     } else if (arg == "--udp") {
-      if (!(v = value("--udp"))) return usage_error("--udp needs ADDR:PORT");
+      if (!(v = value("--udp"))) return option_error("--udp needs ADDR:PORT");
       udp_override = v;
     } else if (arg == "--no-realtime") {
       no_realtime = true;
     } else if (arg == "--quiet" || arg == "-q") {
       quiet = true;
     } else {
-      return usage_error("unknown option '" + arg + "'");
+      return option_error("unknown option '" + arg + "'");
     }
   }
 

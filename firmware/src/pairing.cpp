@@ -36,7 +36,7 @@ bool ImuStream::push(const TimedImuSample& s, PairingStats& stats) {
   }
   if (count_ == kHistory) {
     drop_front(1);
-    ++stats.history_overflow;
+    ++(resampled_ ? stats.history_overflow : stats.aged_before_first_tick);
   }
   buf_[(first_ + count_) % kHistory] = s;
   ++count_;
@@ -45,6 +45,7 @@ bool ImuStream::push(const TimedImuSample& s, PairingStats& stats) {
 
 ImuStream::Resample ImuStream::resample(int64_t tau_ns, const PairingParams& params, ImuSample& out,
                                         int64_t& newest_used_ns) {
+  resampled_ = true;
   if (count_ == 0 || tau_ns < at(0).t_ns) return Resample::startup;
   // Latest sample at or before tau (the history is time-ordered and short: a linear scan).
   std::size_t i = 0;

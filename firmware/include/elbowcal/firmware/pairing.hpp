@@ -47,6 +47,9 @@ struct PairingStats {
   uint64_t skipped_gap = 0;     ///< ticks skipped because the bracketing samples were further apart than max_gap
   uint64_t rejected_order = 0;  ///< samples rejected because their time did not increase
   uint64_t history_overflow = 0;///< samples discarded because the history was full (tick thread far behind)
+  /// Samples that aged out of the history before the first tick resampled it (the first tick comes
+  /// later than the first samples by design): not a loss, counted apart from history_overflow.
+  uint64_t aged_before_first_tick = 0;
 };
 
 enum class PairResult : uint8_t { paired, startup, stalled, gap };
@@ -74,6 +77,7 @@ class ImuStream {
   std::array<TimedImuSample, kHistory> buf_{};
   std::size_t first_ = 0;  ///< index of the oldest sample in buf_
   std::size_t count_ = 0;  ///< samples stored
+  bool resampled_ = false; ///< resample() has been called: from then on a full history is an overflow
 };
 
 /// Linear interpolation a + w (b - a) of every field; mag only when both have it (else the nearer).
