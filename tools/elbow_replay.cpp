@@ -15,7 +15,9 @@
 #include <type_traits>
 #include <vector>
 
+#include "elbowcal/recording/input_checks.hpp"
 #include "elbowcal/recording/output_csv.hpp"
+#include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/tracker.hpp"
 
@@ -40,7 +42,8 @@ constexpr double kSettledAfterOnset_s = 10.0;
 constexpr const char* kUsage =
     "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
     "                    [--json] [--quiet] [--summary-json FILE] [--startup-until-timeout]\n"
-    "                    [--zero-at SECONDS]\n"
+    "                    [--zero-at SECONDS] [--gyro-unit rad/s|deg/s] [--acc-unit m/s2|g]\n"
+    "                    [--time-unit s|ms|us]\n"
     "  INPUT.csv            recording CSV, '-' for stdin\n"
     "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
     "  --side left|right    arm side, selects the pronation sign (default right)\n"
@@ -53,6 +56,9 @@ constexpr const char* kUsage =
     "                       that single sample (default: the first still stretch of 0.5 s)\n"
     "  --startup-until-timeout  filters: keep the accelerometer start-up for its full 4 s even when a\n"
     "                       rest ends during it (the behaviour before it ended there; for comparison)\n"
+    "  --gyro-unit rad/s|deg/s  unit of gyr1_*, gyr2_* (default rad/s)\n"
+    "  --acc-unit m/s2|g    unit of acc1_*, acc2_* (default m/s2)\n"
+    "  --time-unit s|ms|us  unit of t (default s); the output's t is in seconds\n"
     "exit codes: 0 ok, 1 input/output error, 2 usage error\n";
 
 /// The --heading option (issue 6): where the relative heading of the two IMUs comes from.
@@ -132,7 +138,16 @@ struct Options {
   std::string summary_json;  ///< empty: none
   bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();  ///< --zero-at [s]; NaN: automatic
+  InputUnits units;  ///< --gyro-unit, --acc-unit, --time-unit
 };
+
+/// Parses a --*-unit value into `unit` and marks it given; false for an unknown value.
+template <typename Unit>
+bool unit_option(const std::string& value, Unit& unit, bool& given) {
+  if (!parse_unit(value, unit)) return false;
+  given = true;
+  return true;
+}
 
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "elbow-replay: %s\n%s", message.c_str(), kUsage);
@@ -193,6 +208,18 @@ int parse_args(int argc, char** argv, Options& opt) {
         return usage_error("--zero-at must be a finite time in seconds, not \"" + v + "\"");
       }
       opt.zero_at_t_s = t;
+    } else if (arg == "--gyro-unit") {
+      if (!value(v) || !unit_option(v, opt.units.gyro, opt.units.gyro_given)) {
+        return usage_error("--gyro-unit must be rad/s or deg/s, not \"" + v + "\"");
+      }
+    } else if (arg == "--acc-unit") {
+      if (!value(v) || !unit_option(v, opt.units.acc, opt.units.acc_given)) {
+        return usage_error("--acc-unit must be m/s2 or g, not \"" + v + "\"");
+      }
+    } else if (arg == "--time-unit") {
+      if (!value(v) || !unit_option(v, opt.units.time, opt.units.time_given)) {
+        return usage_error("--time-unit must be s, ms or us, not \"" + v + "\"");
+      }
     } else if (arg == "--startup-until-timeout") {
       opt.startup_until_timeout = true;
     } else if (arg == "--summary-json") {
@@ -340,12 +367,16 @@ struct AngleAccuracy {
 
 class Replay {
  public:
-  explicit Replay(const Options& opt) : opt_(opt) {}
+  explicit Replay(const Options& opt) : opt_(opt), checks_(opt.units) {}
   int run();
 
  private:
   int input_error(const std::string& message);
-  bool process(const RecordingRow& row);  ///< false: the output write failed
+  bool process(RecordingRow row);  ///< false: the output write failed
+  void restart_after_gap();
+  int finish_checks();
+  uint64_t total_ticks() const { return ticks_before_ + tracker_->summary().ticks; }
+  uint64_t total_tracker_skipped() const { return skipped_before_ + tracker_->summary().skipped_samples; }
   void print_summary() const;
   std::string summary_json() const;
   void add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const TrackerOutput& out) const;
@@ -353,6 +384,10 @@ class Replay {
   const Options& opt_;
   std::unique_ptr<RecordingReader> reader_;
   std::unique_ptr<ElbowTracker> tracker_;
+  TrackerParams params_;         ///< the tracker's parameters (a gap starts a new tracker with them)
+  InputChecks checks_;           ///< units, gaps, full scale, signs, IMU order (input_checks.hpp)
+  uint64_t ticks_before_ = 0;    ///< ticks of the trackers before the last gap
+  uint64_t skipped_before_ = 0;  ///< their rejected samples
   std::unique_ptr<OutputCsvWriter> writer_;
   std::FILE* out_file_ = nullptr;
   std::FILE* summary_file_ = nullptr;
@@ -381,6 +416,7 @@ class Replay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  std::vector<InputWarning> warnings_;  ///< the truncated last line, then the input checks' findings
 };
 
 int Replay::input_error(const std::string& message) {
@@ -397,7 +433,18 @@ int Replay::input_error(const std::string& message) {
     summary_file_ = nullptr;
     std::remove(opt_.summary_json.c_str());
   }
+  release_outputs();
   return kExitInput;
+}
+
+// A gap in time is a break: a new tracker, so that neither the filters nor the axis window nor the
+// zero pose's still run integrate across it (the sensors may have moved on the skin meanwhile, and
+// each filter's heading is lost). --zero-at applies to the first stretch only.
+void Replay::restart_after_gap() {
+  ticks_before_ += tracker_->summary().ticks;
+  skipped_before_ += tracker_->summary().skipped_samples;
+  params_.zero_at_t_s = std::numeric_limits<double>::quiet_NaN();
+  tracker_ = std::make_unique<ElbowTracker>(params_);
 }
 
 void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const TrackerOutput& out) const {
@@ -411,7 +458,8 @@ void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const Tra
   }
 }
 
-bool Replay::process(const RecordingRow& row) {
+bool Replay::process(RecordingRow row) {
+  if (checks_.add_row(row)) restart_after_gap();  // also marks a row beyond full scale as bad
   OutputRecord record;
   if (row.t_finite) {
     if (!have_t_) first_t_s_ = row.sample.t_s;
@@ -484,13 +532,16 @@ bool Replay::process(const RecordingRow& row) {
 
 int Replay::run() {
   std::string error;
+  install_output_guard();  // SIGINT/SIGTERM mid-run: the files created here are removed
   if (!opt_.output.empty()) {
     out_file_ = create_new(opt_.output, error);
     if (!out_file_) return input_error(error);
+    guard_output(opt_.output);
   }
   if (!opt_.summary_json.empty()) {
     summary_file_ = create_new(opt_.summary_json, error);
     if (!summary_file_) return input_error(error);
+    guard_output(opt_.summary_json);
   }
   reader_ = RecordingReader::open(opt_.input, error);
   if (!reader_) return input_error(error);
@@ -535,6 +586,7 @@ int Replay::run() {
       ended = true;
       break;
     }
+    apply_units(opt_.units, row);
     ahead.push_back(row);
   }
   if (ahead.empty()) {
@@ -550,9 +602,13 @@ int Replay::run() {
   rate_differences_ = differences.size();
   // Exactly 1 / median, no rounding: elbowd's raw log steps t by kTickStep_s (firmware/pairing.hpp),
   // chosen so that this gives exactly the rate elbowd gave its tracker (bit-identical replay).
-  if (!differences.empty()) sample_rate_hz_ = 1.0 / median(differences);
+  const double median_period = differences.empty() ? 0.0 : median(differences);
+  if (!differences.empty()) sample_rate_hz_ = 1.0 / median_period;
+  const std::string probe_error = checks_.check_probe(ahead, median_period, differences.size(),
+                                                      reader_->display_name());
+  if (!probe_error.empty()) return input_error(probe_error);
 
-  TrackerParams params;
+  TrackerParams& params = params_;
   params.sample_rate_hz = sample_rate_hz_;
   params.side = side_;
   // Without --heading (or a raw log's mode) the tracker's own default stands (auto).
@@ -576,6 +632,7 @@ int Replay::run() {
       const ReadStatus status = reader_->next(row);
       if (status == ReadStatus::error) return input_error(reader_->error());
       if (status == ReadStatus::end) break;
+      apply_units(opt_.units, row);
       write_ok = process(row);
     }
   }
@@ -592,6 +649,7 @@ int Replay::run() {
       return input_error("output removed");
     }
   }
+  if (finish_checks() != kExitOk) return kExitInput;
   if (!opt_.quiet) print_summary();
   if (summary_file_) {
     const std::string json = summary_json() + "\n";
@@ -601,9 +659,32 @@ int Replay::run() {
     if (!ok || rc != 0) {
       std::remove(opt_.summary_json.c_str());
       std::fprintf(stderr, "elbow-replay: %s: write error\n", opt_.summary_json.c_str());
+      release_outputs();
       return kExitInput;
     }
   }
+  release_outputs();
+  return kExitOk;
+}
+
+// The end-of-run input checks: an error (the result is meaningless) removes the outputs; warnings
+// are printed at once, also with --quiet, and go into the summary.
+int Replay::finish_checks() {
+  ImuOrderInput order;
+  order.zero_pose_taken = tracker_->summary().zero_pose_taken;
+  order.axes_valid = have_axes_;
+  order.acc_dir_upper = tracker_->zero_pose_detector().zero_pose().acc_dir_upper;
+  order.acc_dir_fore = tracker_->zero_pose_detector().zero_pose().acc_dir_fore;
+  order.flexion_axis_upper = last_axes_out_.flexion_axis_upper;
+  order.pronation_axis_fore = last_axes_out_.pronation_axis_fore;
+  const std::string error = checks_.finish(order, reader_->display_name());
+  if (!error.empty()) {
+    if (opt_.output.empty()) std::fprintf(stderr, "elbow-replay: the output on stdout is not valid:\n");
+    return input_error(error);
+  }
+  if (reader_->last_line_truncated()) warnings_.push_back({"truncated_last_line", reader_->truncation()});
+  for (const InputWarning& w : checks_.warnings()) warnings_.push_back(w);
+  for (const InputWarning& w : warnings_) std::fprintf(stderr, "elbow-replay: warning: %s\n", w.message.c_str());
   return kExitOk;
 }
 
@@ -612,15 +693,24 @@ void Replay::print_summary() const {
   const std::string& name = reader_->display_name();
   auto line = [](const std::string& text) { std::fprintf(stderr, "%s\n", text.c_str()); };
   line("elbow-replay summary for " + name + ":");
-  line("  samples:          " + std::to_string(reader_->rows()) + " rows, " + std::to_string(s.ticks) +
+  line("  samples:          " + std::to_string(reader_->rows()) + " rows, " + std::to_string(total_ticks()) +
        " ticks, t " + fmt("%.3f", first_t_s_) + " .. " + fmt("%.3f", last_t_s_) + " s");
   line("  sample rate:      " + fmt("%.3f", sample_rate_hz_) + " Hz" +
        (rate_differences_ ? " (median of the first " + std::to_string(rate_differences_) + " time differences)"
                           : std::string(" (default: fewer than two timestamps)")));
   std::string skipped = "  skipped NaN rows: " + std::to_string(reader_->skipped_rows());
   if (reader_->skipped_rows()) skipped += " (first at line " + std::to_string(reader_->first_skipped_line()) + ")";
-  if (s.skipped_samples) skipped += "; tracker rejected " + std::to_string(s.skipped_samples);
+  if (total_tracker_skipped()) skipped += "; tracker rejected " + std::to_string(total_tracker_skipped());
   line(skipped);
+  if (checks_.beyond_full_scale_rows()) {
+    line("  beyond full scale: " + std::to_string(checks_.beyond_full_scale_rows()) + " rows (bad samples; first at line " +
+         std::to_string(checks_.first_beyond_full_scale_line()) + ")");
+  }
+  if (checks_.gap_count()) {
+    line("  gaps in time:     " + std::to_string(checks_.gap_count()) + " (the tracker started afresh after each; " +
+         "the first at line " + std::to_string(checks_.gaps().front().line) + ")");
+  }
+  if (!warnings_.empty()) line("  warnings:         " + std::to_string(warnings_.size()) + " (above)");
   std::string heading = "  heading:          ";
   heading += heading_label_ + (heading_origin_ == "option"      ? ""
                                : heading_origin_ == "recording" ? " (from the raw log's comment)"
@@ -752,7 +842,7 @@ std::string Replay::summary_json() const {
   JsonObject j;
   j.string("input", reader_->display_name());
   j.integer("samples", reader_->rows());
-  j.integer("ticks", s.ticks);
+  j.integer("ticks", total_ticks());
   j.number("t_first_s", first_t_s_);
   j.number("t_last_s", last_t_s_);
   j.number("sample_rate_hz", sample_rate_hz_);
@@ -760,7 +850,21 @@ std::string Replay::summary_json() const {
   j.integer("skipped_nan_rows", reader_->skipped_rows());
   j.key("first_skipped_line");
   j.text += reader_->skipped_rows() ? std::to_string(reader_->first_skipped_line()) : "null";
-  j.integer("tracker_skipped_samples", s.skipped_samples);
+  j.integer("tracker_skipped_samples", total_tracker_skipped());
+  {
+    std::string list = "[";
+    for (std::size_t i = 0; i < warnings_.size(); ++i) {
+      JsonObject w;
+      w.string("check", warnings_[i].check);
+      w.string("message", warnings_[i].message);
+      if (i) list += ',';
+      list += w.done();
+    }
+    list += ']';
+    j.raw("warnings", list);
+    j.raw("input_checks", checks_.json());
+    j.boolean("last_line_truncated", reader_->last_line_truncated());
+  }
   j.key("heading");
   j.text += "\"" + heading_label_ + "\"";
   j.string("heading_source", heading_origin_);

@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <sys/stat.h>
 #include <system_error>
 #include <unordered_map>
 #include <utility>
@@ -108,8 +109,10 @@ LineStatus MemoryLineSource::next_line(std::string& line) {
   const std::size_t stop = newline == std::string_view::npos ? data_.size() : newline;
   if (stop - pos_ > kMaxLineBytes) {
     failed_ = true;
+    line.assign(data_.data() + pos_, kMaxLineBytes);  // the start, for the reader's CR check
     return LineStatus::too_long;
   }
+  terminated_ = newline != std::string_view::npos;
   line.assign(data_.data() + pos_, stop - pos_);
   pos_ = newline == std::string_view::npos ? data_.size() : newline + 1;
   return LineStatus::ok;
@@ -139,6 +142,7 @@ LineStatus FileLineSource::next_line(std::string& line) {
   for (;;) {
     if (begin_ == end_ && !refill()) {
       if (failed_) return LineStatus::io_error;
+      terminated_ = false;
       return got_bytes ? LineStatus::ok : LineStatus::end;  // a last line without '\n'
     }
     got_bytes = true;
@@ -152,6 +156,7 @@ LineStatus FileLineSource::next_line(std::string& line) {
     line.append(start, take);
     if (newline) {
       begin_ += take + 1;
+      terminated_ = true;
       return LineStatus::ok;
     }
     begin_ = end_;
@@ -180,6 +185,12 @@ std::unique_ptr<RecordingReader> RecordingReader::open(const std::string& path, 
     error = path + ": cannot open: " + std::strerror(errno);
     return nullptr;
   }
+  struct stat info {};
+  if (::fstat(::fileno(file), &info) == 0 && S_ISDIR(info.st_mode)) {
+    std::fclose(file);
+    error = path + ": is a directory, not a recording file (give a .csv file inside it)";
+    return nullptr;
+  }
   auto reader = std::make_unique<RecordingReader>(std::make_unique<FileLineSource>(file), path);
   reader->owned_file_ = file;
   return reader;
@@ -197,6 +208,24 @@ ReadStatus RecordingReader::fail(std::string message) {
   return ReadStatus::error;
 }
 
+// A row that does not parse. On the file's last line without a line end it is a row cut mid-way
+// (a crash log): the rows before it stand, reading ends, and truncation() says so.
+ReadStatus RecordingReader::fail_row(std::string message) {
+  if (source_->last_line_terminated()) return fail(std::move(message));
+  truncation_ = std::move(message);
+  truncation_ += "; the last line has no line end: cut mid-row (a crash log?), ignored";
+  state_ = State::done;
+  return ReadStatus::end;
+}
+
+namespace {
+// A '\r' before the line's end: the file's lines end in CR alone (classic Mac OS, some exporters).
+bool has_inner_cr(const std::string& line) {
+  const std::size_t cr = line.find('\r');
+  return cr != std::string::npos && cr + 1 < line.size();
+}
+}  // namespace
+
 std::string RecordingReader::where(std::size_t column_index) const {
   std::string s = name_ + ":" + std::to_string(line_) + ":" + to_display(column_index + 1);
   if (column_index < column_names_.size()) s += " (" + column_names_[column_index] + ")";
@@ -209,6 +238,11 @@ ReadStatus RecordingReader::next_content_line(std::string_view& content) {
     const LineStatus status = source_->next_line(line_buffer_);
     if (status == LineStatus::end) return ReadStatus::end;
     ++line_;
+    if (status != LineStatus::io_error && has_inner_cr(line_buffer_)) {
+      return fail(name_ + ":" + std::to_string(line_) +
+                  ": line ends are CR only ('\\r' without '\\n', classic Mac OS); convert them to "
+                  "'\\n' first, e.g. tr '\\r' '\\n' < IN.csv > OUT.csv");
+    }
     if (status == LineStatus::too_long) {
       return fail(name_ + ":" + std::to_string(line_) + ": line longer than " +
                   std::to_string(kMaxLineBytes) + " bytes");
@@ -366,7 +400,7 @@ ReadStatus RecordingReader::parse_row(std::string_view content, RecordingRow& ro
   const std::size_t fields =
       static_cast<std::size_t>(std::count(content.begin(), content.end(), ',')) + 1;
   if (fields < expected) {
-    return fail(where(fields) + ": truncated line: expected " + to_display(expected) +
+    return fail_row(where(fields) + ": truncated line: expected " + to_display(expected) +
                 " fields, got " + to_display(fields));
   }
   if (fields > expected) {
@@ -389,10 +423,10 @@ ReadStatus RecordingReader::parse_row(std::string_view content, RecordingRow& ro
       double v = 0.0;
       const NumberStatus ns = parse_number(text, v);
       if (ns == NumberStatus::empty) {
-        if (slot < kSensorSlotsEnd) return fail(where(c) + ": empty field");
+        if (slot < kSensorSlotsEnd) return fail_row(where(c) + ": empty field");
         // An empty truth field: no truth on this row.
       } else if (ns == NumberStatus::not_a_number) {
-        return fail(where(c) + ": not a number: " + quote_field(text));
+        return fail_row(where(c) + ": not a number: " + quote_field(text));
       } else if (ns == NumberStatus::out_of_range) {
         return fail(where(c) + ": number out of range: " + quote_field(text));
       } else {

@@ -38,6 +38,9 @@ class LineSource {
   /// Reads the next line into `line` (its previous content is replaced). Never longer than
   /// kMaxLineBytes on `ok`.
   virtual LineStatus next_line(std::string& line) = 0;
+  /// Whether the last line returned ended with '\n' (false: the file's last line had none, as a
+  /// log cut mid-row by a crash).
+  virtual bool last_line_terminated() const { return true; }
 };
 
 /// Lines from a memory buffer that outlives the source (the fuzzer, tests).
@@ -45,11 +48,13 @@ class MemoryLineSource final : public LineSource {
  public:
   explicit MemoryLineSource(std::string_view data) : data_(data) {}
   LineStatus next_line(std::string& line) override;
+  bool last_line_terminated() const override { return terminated_; }
 
  private:
   std::string_view data_;
   std::size_t pos_ = 0;
   bool failed_ = false;
+  bool terminated_ = true;
 };
 
 /// Lines from a C stream through a fixed 64 KiB buffer: constant memory however long the file.
@@ -58,6 +63,7 @@ class FileLineSource final : public LineSource {
   /// Does not take ownership of `file`.
   explicit FileLineSource(std::FILE* file);
   LineStatus next_line(std::string& line) override;
+  bool last_line_terminated() const override { return terminated_; }
 
  private:
   bool refill();
@@ -67,6 +73,7 @@ class FileLineSource final : public LineSource {
   std::size_t end_ = 0;    ///< one past the last valid byte in buffer_
   bool at_eof_ = false;
   bool failed_ = false;
+  bool terminated_ = true;
 };
 
 /// Which optional column groups the header has.
@@ -131,6 +138,10 @@ class RecordingReader {
   uint64_t skipped_rows() const { return skipped_rows_; }
   /// Line of the first such row (0 if none).
   uint64_t first_skipped_line() const { return first_skipped_line_; }
+  /// The last line had no '\n' and did not parse (a log cut mid-row): the rows before it were
+  /// returned, then ReadStatus::end. truncation() holds the one-line warning ("FILE:LINE: ...").
+  bool last_line_truncated() const { return !truncation_.empty(); }
+  const std::string& truncation() const { return truncation_; }
   /// Lines read so far (1-based number of the last line read).
   uint64_t line() const { return line_; }
   /// The '#' comment lines before the header, without the '#' and surrounding blanks (at most
@@ -144,6 +155,7 @@ class RecordingReader {
  private:
   enum class State : uint8_t { need_header, rows, done, failed };
   ReadStatus fail(std::string message);
+  ReadStatus fail_row(std::string message);
   ReadStatus next_content_line(std::string_view& content);
   std::string where(std::size_t column_index) const;
   std::string commented_header_hint() const;
@@ -155,6 +167,7 @@ class RecordingReader {
   std::string name_;
   std::string line_buffer_;
   std::string error_;
+  std::string truncation_;
   State state_ = State::need_header;
   uint64_t line_ = 0;
   uint64_t commented_header_line_ = 0;  ///< a '#' line before the header that names gyr1_x
