@@ -4,7 +4,8 @@ replayed as it is and in mistaken variants (IMUs swapped, gyro in deg/s, acceler
 accelerometer axis negated, t in ms, a 5 s gap), and the verdicts are tabulated.
 
 usage: scripts/input_checks_reliability.py [--replay BIN] [--sim BIN] [--seeds N] [FILE.csv ...]
-Without files it simulates seeds 1..N (default 20) with elbow-sim (40 s, default parameters).
+Without files it simulates N seeds (default 20, from --first-seed, default 1) with elbow-sim (40 s,
+default parameters plus --sim-args).
 """
 import argparse, csv, io, json, os, subprocess, sys, tempfile
 
@@ -102,7 +103,8 @@ def verdict(kind, r):
     return False, False
 
 
-KINDS = ["as_is", "swapped", "gyro_deg_s", "acc_g", "flip_acc1_y", "flip_acc2_x", "time_ms", "gap_5s"]
+KINDS = ["as_is", "swapped", "gyro_deg_s", "acc_g", "flip_acc1_y", "flip_acc1_z", "flip_acc2_x", "flip_acc2_y",
+         "time_ms", "gap_5s"]
 
 
 def main():
@@ -110,6 +112,8 @@ def main():
     ap.add_argument("--replay", default="build/host-release/tools/elbow-replay")
     ap.add_argument("--sim", default="build/host-release/tools/elbow-sim")
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=1)
+    ap.add_argument("--sim-args", default="", help="more elbow-sim options, e.g. '--side left --no-mag'")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
@@ -117,9 +121,10 @@ def main():
         files = a.files
         if not files:
             files = []
-            for s in range(1, a.seeds + 1):
+            for s in range(a.first_seed, a.first_seed + a.seeds):
                 p = os.path.join(tmp, "sim%d.csv" % s)
-                subprocess.run([a.sim, "-o", p, "--seed", str(s)], check=True, capture_output=True)
+                subprocess.run([a.sim, "-o", p, "--seed", str(s)] + a.sim_args.split(), check=True,
+                               capture_output=True)
                 files.append(p)
         tally = {k: [0, 0] for k in KINDS}
         scores = {"as_is": [], "swapped": []}

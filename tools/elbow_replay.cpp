@@ -673,6 +673,7 @@ int Replay::finish_checks() {
   ImuOrderInput order;
   order.zero_pose_taken = tracker_->summary().zero_pose_taken;
   order.axes_valid = have_axes_;
+  order.axes_converged = tracker_->axis_estimator().converged();
   order.acc_dir_upper = tracker_->zero_pose_detector().zero_pose().acc_dir_upper;
   order.acc_dir_fore = tracker_->zero_pose_detector().zero_pose().acc_dir_fore;
   order.flexion_axis_upper = last_axes_out_.flexion_axis_upper;

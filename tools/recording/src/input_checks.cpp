@@ -12,17 +12,22 @@ namespace elbowcal::recording {
 namespace {
 
 /// A block of the gravity-agreement test lasts this long [s] ...
-constexpr double kBlock_s = 0.1;
+/// Two block lengths [s]: short ones see the forearm's quick tilts with little linear acceleration in
+/// between, long ones average real sensors' noise and vibration; a flip shown by either counts.
+constexpr double kBlock_s[InputChecks::kScales] = {0.05, 0.1, 0.25};
 /// ... and counts when the tilt changed by more than this, measured or predicted [rad].
 constexpr double kBlockMinTilt_rad = 0.03;
 /// Blocks needed before the agreement test says anything.
-constexpr uint64_t kMinBlocks = 20;
+constexpr uint64_t kMinBlocks = 10;
+/// A block's end counts when |acc| is within this fraction of the IMU's |acc| at rest (the probe's
+/// median): less linear acceleration in the measured direction.
+constexpr double kQuietAccFraction = 0.1;
 /// Gyro/tilt gain beyond which the gyro is not in the unit given (57.3 for deg/s read as rad/s).
 constexpr double kGainUnitMismatch = 10.0;
 /// A sign hypothesis other than "as read" must agree at least this well ...
 constexpr double kFlipMinAgreement = 0.6;
 /// ... and by this much better than "as read".
-constexpr double kFlipMinMargin = 0.3;
+constexpr double kFlipMinMargin = 0.2;
 /// |acc| median outside [1 - x, 1 + x] g is a scale warning.
 constexpr double kAccScaleTolerance = 0.2;
 /// Probe: a median |acc| in this range [m/s^2 as read] looks like g.
@@ -139,7 +144,7 @@ int GravityAgreement::best() const {
 
 ImuOrder imu_order(const ImuOrderInput& in) {
   ImuOrder o;
-  if (!in.zero_pose_taken || !in.axes_valid) return o;
+  if (!in.zero_pose_taken || !in.axes_valid || !in.axes_converged) return o;
   const double along_fore = std::abs(in.pronation_axis_fore.normalized().dot(in.acc_dir_fore.normalized()));
   const double along_upper = std::abs(in.flexion_axis_upper.normalized().dot(in.acc_dir_upper.normalized()));
   if (!std::isfinite(along_fore) || !std::isfinite(along_upper)) return o;
@@ -156,6 +161,14 @@ void InputChecks::warn(const char* check, std::string message) {
 std::string InputChecks::check_probe(const std::vector<RecordingRow>& rows, double median_period_s,
                                      std::size_t differences, const std::string& name) {
   if (differences > 0 && std::isfinite(median_period_s) && median_period_s > 0.0) median_period_s_ = median_period_s;
+  for (int imu = 0; imu < 2; ++imu) {
+    std::vector<double> norms;
+    for (const RecordingRow& r : rows) {
+      if (r.sample_finite) norms.push_back((imu == 0 ? r.sample.upper : r.sample.fore).acc_m_s2.norm());
+    }
+    const double m = median_of(norms);
+    acc_reference_m_s2_[static_cast<std::size_t>(imu)] = std::isfinite(m) && m > 0.0 ? m : kStandardGravity_m_s2;
+  }
   if (differences > 0 && median_period_s > kMaxPlausiblePeriod_s) {
     std::string text = name + ": t steps by a median of " + num("%g", median_period_s) + " " +
                        to_string(units_.time) + " over the first " + std::to_string(differences) +
@@ -234,7 +247,11 @@ bool InputChecks::add_row(RecordingRow& row) {
 }
 
 void InputChecks::add_agreement(int imu, const Vec3& gyr, const Vec3& acc, double dt, bool usable) {
-  Block& b = block_[static_cast<std::size_t>(imu)];
+  for (int scale = 0; scale < kScales; ++scale) add_agreement_at(scale, imu, gyr, acc, dt, usable);
+}
+
+void InputChecks::add_agreement_at(int scale, int imu, const Vec3& gyr, const Vec3& acc, double dt, bool usable) {
+  Block& b = block_[index(scale, imu)];
   const double norm = acc.norm();
   const bool ok = usable && gyr.allFinite() && gyr.cwiseAbs().maxCoeff() < kAgreementMaxValue &&
                   norm > 0.0 && norm < kAgreementMaxValue && dt > 0.0;
@@ -244,30 +261,38 @@ void InputChecks::add_agreement(int imu, const Vec3& gyr, const Vec3& acc, doubl
       b = Block{};
       b.active = true;
       b.start_dir = b.last_dir = acc / norm;
+      const double reference = acc_reference_m_s2_[static_cast<std::size_t>(imu)];
+      b.start_quiet = b.quiet = reference <= 0.0 || std::abs(norm / reference - 1.0) < kQuietAccFraction;
     }
     return;
   }
   const Vec3 dir = acc / norm;
+  const double reference = acc_reference_m_s2_[static_cast<std::size_t>(imu)];
+  const bool quiet = reference <= 0.0 || std::abs(norm / reference - 1.0) < kQuietAccFraction;
   if (!b.active) {
     b = Block{};
     b.active = true;
     b.start_dir = b.last_dir = dir;
+    b.start_quiet = b.quiet = quiet;
     return;
   }
+  b.quiet = quiet;
   for (int h = 0; h < GravityAgreement::kHypotheses; ++h) {
     // A world-fixed direction seen from the sensor turns by -w x g (true g = the hypothesis' flip).
     b.predicted[static_cast<std::size_t>(h)] -= gyr.cross(flipped(b.last_dir, h)) * dt;
   }
   b.last_dir = dir;
   b.duration_s += dt;
-  if (b.duration_s >= kBlock_s) close_block(imu);
+  if (b.duration_s >= kBlock_s[scale]) close_block(scale, imu);
 }
 
-void InputChecks::close_block(int imu) {
-  Block& b = block_[static_cast<std::size_t>(imu)];
-  GravityAgreement& a = agreement_[static_cast<std::size_t>(imu)];
+void InputChecks::close_block(int scale, int imu) {
+  Block& b = block_[index(scale, imu)];
+  GravityAgreement& a = agreement_[index(scale, imu)];
   const Vec3 measured = b.last_dir - b.start_dir;
-  if (measured.norm() > kBlockMinTilt_rad || b.predicted[0].norm() > kBlockMinTilt_rad) {
+  const bool ends_quiet = b.start_quiet && b.quiet;
+  // Chosen by the gyro's prediction alone: choosing by the measured change would favour noisy blocks.
+  if (ends_quiet && b.predicted[0].norm() > kBlockMinTilt_rad) {
     ++a.blocks;
     a.measured2 += measured.squaredNorm();
     for (int h = 0; h < GravityAgreement::kHypotheses; ++h) {
@@ -277,9 +302,11 @@ void InputChecks::close_block(int imu) {
     }
   }
   const Vec3 dir = b.last_dir;
+  const bool quiet = b.quiet;
   b = Block{};
   b.active = true;
   b.start_dir = b.last_dir = dir;
+  b.start_quiet = b.quiet = quiet;
 }
 
 double InputChecks::acc_median_m_s2(int imu) const {
@@ -304,13 +331,17 @@ void InputChecks::check_acc_scale(int imu) {
 }
 
 std::string InputChecks::check_agreement(int imu, const std::string& name) {
-  const GravityAgreement& a = agreement_[static_cast<std::size_t>(imu)];
+  int scale = 0;  // the unit test on the block length with the most blocks
+  for (int k = 1; k < kScales; ++k) {
+    if (agreement_[index(k, imu)].blocks > agreement_[index(scale, imu)].blocks) scale = k;
+  }
+  const GravityAgreement& a = agreement_[index(scale, imu)];
   if (a.blocks < kMinBlocks) return {};
   const int best = a.best();
   const double gain = a.gain(best);
   const std::string what = imu_name(imu) + ": the gyro turns the gravity direction " + num("%.1f", gain) +
                            " times as fast as the accelerometer sees it turn (over " + std::to_string(a.blocks) +
-                           " motions of 0.1 s)";
+                           " motions of " + num("%g", kBlock_s[scale]) + " s)";
   if (units_.gyro == GyroUnit::rad_s && gain > kGainUnitMismatch) {
     const std::string text = what + ": the gyros look like deg/s, not rad/s; give --gyro-unit deg/s";
     if (!units_.gyro_given) return name + ": " + text + " (or --gyro-unit rad/s if they are rad/s)";
@@ -318,24 +349,36 @@ std::string InputChecks::check_agreement(int imu, const std::string& name) {
   } else if (units_.gyro == GyroUnit::deg_s && gain > 0.0 && gain < 1.0 / kGainUnitMismatch) {
     warn("gyro_unit", what + ": the gyros look like rad/s already; drop --gyro-unit deg/s");
   }
-  if (best != 0 && a.agreement(best) >= kFlipMinAgreement && a.agreement(best) - a.agreement(0) >= kFlipMinMargin) {
+  return {};
+}
+
+void InputChecks::check_flip(int imu) {
+  for (int scale = 0; scale < kScales; ++scale) {
+    const GravityAgreement& a = agreement_[index(scale, imu)];
+    const int best = a.best();
+    if (a.blocks < kMinBlocks || best == 0 || a.agreement(best) < kFlipMinAgreement ||
+        a.agreement(best) - a.agreement(0) < kFlipMinMargin) {
+      continue;
+    }
     const std::string axis = acc_prefix(imu) + std::string(1, static_cast<char>('x' + best - 1));
     warn("acc_sign", imu_name(imu) + ": the gravity direction the accelerometer measures turns against the gyro's "
                      "rotation (agreement " + num("%.2f", a.agreement(0)) + " of 1; with " + axis + " negated " +
                      num("%.2f", a.agreement(best)) + "): " + axis + " looks sign-flipped (or the other two gyro "
                      "axes are). Check the axis signs of " + imu_name(imu) + "; the pronation sign and the zero "
                      "pose depend on them");
+    return;
   }
-  return {};
 }
 
 std::string InputChecks::finish(const ImuOrderInput& order, const std::string& name) {
   for (int imu = 0; imu < 2; ++imu) {
-    block_[static_cast<std::size_t>(imu)].active = false;
     const std::string error = check_agreement(imu, name);
     if (!error.empty()) return error;
   }
-  for (int imu = 0; imu < 2; ++imu) check_acc_scale(imu);
+  for (int imu = 0; imu < 2; ++imu) {
+    check_flip(imu);
+    check_acc_scale(imu);
+  }
   if (beyond_rows_) {
     warn("full_scale", std::to_string(beyond_rows_) + " rows beyond any sensor's full scale (|gyro| > 4000 deg/s "
                        "or |acc| > 32 g), the first at line " + std::to_string(first_beyond_line_) + " (" +
@@ -397,7 +440,8 @@ std::string InputChecks::json() const {
   j += beyond_rows_ ? std::to_string(first_beyond_line_) : std::string("null");
   j += ",\"gravity_agreement\":[";
   for (int imu = 0; imu < 2; ++imu) {
-    const GravityAgreement& a = agreement_[static_cast<std::size_t>(imu)];
+    const GravityAgreement& a = agreement_[index(0, imu)];
+    const GravityAgreement& l = agreement_[index(1, imu)];
     if (imu) j += ',';
     j += "{\"blocks\":";
     j += std::to_string(a.blocks);
@@ -409,6 +453,14 @@ std::string InputChecks::json() const {
     j += kHypothesisNames[a.best()];
     j += "\",\"best_agreement\":";
     j += shortest_or_null(a.agreement(a.best()));
+    j += ",\"long_blocks\":";
+    j += std::to_string(l.blocks);
+    j += ",\"long_agreement\":";
+    j += shortest_or_null(l.agreement(0));
+    j += ",\"long_best\":\"";
+    j += kHypothesisNames[l.best()];
+    j += "\",\"long_best_agreement\":";
+    j += shortest_or_null(l.agreement(l.best()));
     j += ",\"acc_median_m_s2\":";
     j += shortest_or_null(acc_median_m_s2(imu));
     j += '}';

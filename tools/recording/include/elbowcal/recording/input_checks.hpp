@@ -89,6 +89,7 @@ struct GravityAgreement {
 struct ImuOrderInput {
   bool zero_pose_taken = false;
   bool axes_valid = false;
+  bool axes_converged = false;         ///< the estimator converged (unconverged axes say nothing)
   Vec3 acc_dir_upper = Vec3::UnitZ();  ///< zero pose: up in IMU1's frame
   Vec3 acc_dir_fore = Vec3::UnitZ();   ///< zero pose: up in IMU2's frame
   Vec3 flexion_axis_upper = Vec3::UnitX();
@@ -106,7 +107,7 @@ struct ImuOrder {
 };
 ImuOrder imu_order(const ImuOrderInput& in);
 /// |score| below this is "unclear" (the zero pose was not with the arm hanging).
-constexpr double kImuOrderMinScore = 0.5;
+constexpr double kImuOrderMinScore = 0.4;
 
 class InputChecks {
  public:
@@ -130,7 +131,9 @@ class InputChecks {
   uint64_t gap_count() const { return gap_count_; }
   uint64_t beyond_full_scale_rows() const { return beyond_rows_; }
   uint64_t first_beyond_full_scale_line() const { return first_beyond_line_; }
-  const GravityAgreement& agreement(int imu) const { return agreement_[static_cast<std::size_t>(imu)]; }
+  /// Block lengths of the gravity agreement (0.05, 0.1 and 0.25 s).
+  static constexpr int kScales = 3;
+  const GravityAgreement& agreement(int imu, int scale = 0) const { return agreement_[index(scale, imu)]; }
   const ImuOrder& order() const { return order_; }
   const InputUnits& units() const { return units_; }
   double acc_median_m_s2(int imu) const;  ///< median |acc| over the run (NaN without rows)
@@ -143,13 +146,18 @@ class InputChecks {
   struct Block {  ///< one IMU's current block
     bool active = false;
     double duration_s = 0.0;
+    bool start_quiet = false;  ///< |acc| near the reference at the block's start
+    bool quiet = true;         ///< ... and at every sample since
     Vec3 start_dir = Vec3::UnitZ();
     Vec3 last_dir = Vec3::UnitZ();
     std::array<Vec3, GravityAgreement::kHypotheses> predicted{};
   };
   void note_gap(const RecordingRow& row);
+  static std::size_t index(int scale, int imu) { return static_cast<std::size_t>(scale * 2 + imu); }
   void add_agreement(int imu, const Vec3& gyr, const Vec3& acc, double dt, bool usable);
-  void close_block(int imu);
+  void add_agreement_at(int scale, int imu, const Vec3& gyr, const Vec3& acc, double dt, bool usable);
+  void close_block(int scale, int imu);
+  void check_flip(int imu);
   void warn(const char* check, std::string message);
   std::string check_agreement(int imu, const std::string& name);
   void check_acc_scale(int imu);
@@ -162,10 +170,11 @@ class InputChecks {
   uint64_t first_beyond_line_ = 0;
   const char* first_beyond_field_ = nullptr;
   double median_period_s_ = 0.01;
+  std::array<double, 2> acc_reference_m_s2_{};  ///< probe median |acc| per IMU (0: none)
   bool have_t_ = false;
   double last_t_s_ = 0.0;
-  std::array<GravityAgreement, 2> agreement_{};
-  std::array<Block, 2> block_{};
+  std::array<GravityAgreement, 2 * kScales> agreement_{};  ///< [scale * 2 + imu]
+  std::array<Block, 2 * kScales> block_{};
   std::array<std::vector<uint32_t>, 2> acc_histogram_{};  ///< |acc| in 0.01 m/s^2 bins
   ImuOrder order_;
 };
