@@ -335,9 +335,11 @@ TEST(RecordingReader, BadInputMessagesNameFileLineColumn) {
       {"time backwards across a NaN row",
        kHeader + "\n" + body + "0.03,nan,2,3,4,5,6,7,8,9,10,11,12\n0.025,1,2,3,4,5,6,7,8,9,10,11,12\n",
        "x.csv:6:1 (t): time not strictly increasing: \"0.025\" after \"0.03\" (line 5)"},
-      {"truncated line", kHeader + "\n" + body + "0.03,1,2,3,4,5,6,7,8,9,10,11",
+      // With its line end a short row is malformed (without one it is a cut last line:
+      // LastLineCutMidRowEndsTheRows).
+      {"truncated line", kHeader + "\n" + body + "0.03,1,2,3,4,5,6,7,8,9,10,11\n",
        "x.csv:5:13 (acc2_z): truncated line: expected 13 fields, got 12"},
-      {"truncated mid-row", kHeader + "\n" + body + "0.03,1,2,3,4",
+      {"truncated mid-row", kHeader + "\n" + body + "0.03,1,2,3,4\n" + simple_rows(1, 4),
        "x.csv:5:6 (acc1_y): truncated line: expected 13 fields, got 5"},
       {"too many fields", kHeader + "\n" + "0,1,2,3,4,5,6,7,8,9,10,11,12,13\n",
        "x.csv:2:14: too many fields: expected 13, got 14"},
@@ -477,6 +479,48 @@ TEST(RecordingReader, FileSourceStopsAtOverlongLine) {
   EXPECT_LE(line.capacity(), 2 * kMaxLineBytes + 64);  // bounded, not the whole line
   std::fclose(file);
   std::filesystem::remove(path);
+}
+
+TEST(RecordingReader, LastLineCutMidRowEndsTheRows) {
+  const std::string body = simple_rows(3);  // lines 2..4
+  for (const std::string& cut : {std::string("0.03,1,2,3,4"), std::string("0.03,1,2,3,4,5,6,7,8,9,10,11,"),
+                                 std::string("0.03,1,2,-")}) {
+    const std::string text = kHeader + "\n" + body + cut;  // outlives the reader
+    auto reader = RecordingReader::from_memory(text, "x.csv");
+    RecordingRow row;
+    int rows = 0;
+    ReadStatus status;
+    while ((status = reader->next(row)) == ReadStatus::row) ++rows;
+    EXPECT_EQ(status, ReadStatus::end) << cut << ": " << reader->error();
+    EXPECT_EQ(rows, 3) << cut;
+    EXPECT_TRUE(reader->last_line_truncated()) << cut;
+    EXPECT_EQ(reader->truncation().rfind("x.csv:5:", 0), 0u) << reader->truncation();
+    EXPECT_NE(reader->truncation().find("cut mid-row"), std::string::npos) << reader->truncation();
+  }
+  // A whole last row without a line end is a row, not a cut.
+  std::string text = kHeader + "\n" + simple_rows(3);
+  text.pop_back();
+  auto reader = RecordingReader::from_memory(text, "x.csv");
+  RecordingRow row;
+  int rows = 0;
+  while (reader->next(row) == ReadStatus::row) ++rows;
+  EXPECT_EQ(rows, 3);
+  EXPECT_FALSE(reader->last_line_truncated());
+}
+
+TEST(RecordingReader, CrOnlyLineEndsAreNamed) {
+  std::string text = kHeader + "\n" + simple_rows(3);
+  std::replace(text.begin(), text.end(), '\n', '\r');
+  const ReadResult r = read_all(text);
+  EXPECT_EQ(r.status, ReadStatus::error);
+  EXPECT_EQ(r.error.rfind("x.csv:1: line ends are CR only", 0), 0u) << r.error;
+}
+
+TEST(RecordingReader, OpenReportsADirectory) {
+  std::string error;
+  auto reader = RecordingReader::open(std::filesystem::temp_directory_path().string(), error);
+  EXPECT_EQ(reader, nullptr);
+  EXPECT_NE(error.find(": is a directory, not a recording file"), std::string::npos) << error;
 }
 
 TEST(RecordingReader, OpenReportsMissingFile) {

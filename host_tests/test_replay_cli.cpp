@@ -235,7 +235,8 @@ TEST_F(ReplayCli, BadInputGivesFileLineColumnAndRemovesPartialOutput) {
       {"t,gyr1_x\n0,1\n", ":1: missing required columns gyr1_y, gyr1_z, acc1_x"},
       {kHeader + "\n0,1,2,3,4,5,6,7,8,9,10,11,12\n0,1,2,3,4,5,6,7,8,9,10,11,12\n",
        ":3:1 (t): time not strictly increasing: \"0\" after \"0\" (line 2)"},
-      {kHeader + "\n0,1,2,3,4,5,6,7,8,9,10,11,12\n0.01,1,2,3,4,5,6,7,8,9,10",
+      // With its line end (without one, a cut last line is a warning: ReplayChecks.TruncatedLastLine...).
+      {kHeader + "\n0,1,2,3,4,5,6,7,8,9,10,11,12\n0.01,1,2,3,4,5,6,7,8,9,10\n",
        ":3:12 (acc2_y): truncated line: expected 13 fields, got 11"},
       {kHeader + "\n", ":1: no data rows after the header"},
   };

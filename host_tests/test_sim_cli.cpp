@@ -1,14 +1,18 @@
 // Tests of the elbow-sim command line: byte-identical output per seed, refuses to overwrite, --no-mag,
 // option validation with clear errors, stdout output. Runs the built binary; skips when it is absent.
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "test_emulator.hpp"
 
@@ -135,6 +139,8 @@ TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
       {"-o " + path("x.csv") + " --phase frozen:10:3", "'frozen'"},
       {"-o " + path("x.csv") + " --phase still:10", "START:DURATION"},
       {"-o " + path("x.csv") + " --phase still:10:5 --phase flexion-only:12:5", "overlap"},
+      {"-o " + path("x.csv") + " --duration 4 --rest 5", "--rest 5 s is longer than --duration 4 s"},
+      {"-o " + path("x.csv") + " --rest 50", "--rest 50 s is longer than --duration 40 s"},
   };
   for (const Case& c : cases) {
     EXPECT_EQ(run(c.args), 2) << c.args;
@@ -143,6 +149,45 @@ TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
   }
   EXPECT_EQ(run("--help"), 0);
   EXPECT_NE(slurp(path("stdout")).find("--mag-disturbance"), std::string::npos);
+}
+
+TEST_F(SimCliTest, RestAsLongAsTheDurationIsAccepted) {
+  EXPECT_EQ(run("-o " + path("r.csv") + " --duration 4 --rest 4"), 0) << err();
+}
+
+// A write failure (here the file size limit, with SIGXFSZ ignored so that write() fails with EFBIG)
+// leaves no partial file: the output exists exactly when the run succeeded.
+TEST_F(SimCliTest, WriteFailureRemovesThePartialFile) {
+  const std::string cmd = "trap '' XFSZ; ulimit -f 20; exec " + elbowcal::test::emulator_prefix() + kBinary +
+                          " -o " + path("big.csv") + " --duration 40 2>" + path("stderr");
+  const int status = std::system(("sh -c \"" + cmd + "\"").c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1) << err();
+  EXPECT_NE(err().find("write failed"), std::string::npos) << err();
+  EXPECT_NE(err().find("removed"), std::string::npos) << err();
+  EXPECT_FALSE(fs::exists(path("big.csv")));
+}
+
+TEST_F(SimCliTest, SigtermMidRunRemovesThePartialFile) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string cmd = "exec " + elbowcal::test::emulator_prefix() + kBinary + " -o " + path("long.csv") +
+                            " --duration 100000 2>/dev/null";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30 * elbowcal::test::slowdown());
+  std::error_code ec;
+  while (!(fs::exists(path("long.csv")) && fs::file_size(path("long.csv"), ec) > 100000) &&
+         std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(fs::exists(path("long.csv")));
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGTERM) << status;
+  EXPECT_FALSE(fs::exists(path("long.csv")));
 }
 
 TEST_F(SimCliTest, MagDisturbanceIsRecordedInTheHeader) {

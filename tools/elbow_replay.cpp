@@ -640,6 +640,7 @@ int Replay::run() {
     return input_error((opt_.output.empty() ? std::string("<stdout>") : opt_.output) +
                        ": write error: " + std::strerror(errno));
   }
+  if (finish_checks() != kExitOk) return kExitInput;
   if (out_file_) {
     const int rc = std::fclose(out_file_);
     out_file_ = nullptr;
@@ -649,7 +650,6 @@ int Replay::run() {
       return input_error("output removed");
     }
   }
-  if (finish_checks() != kExitOk) return kExitInput;
   if (!opt_.quiet) print_summary();
   if (summary_file_) {
     const std::string json = summary_json() + "\n";

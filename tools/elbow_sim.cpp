@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_writer.hpp"
 #include "elbowcal/sim/arm_simulator.hpp"
 
@@ -164,6 +165,7 @@ std::string vec_text(const elbowcal::Vec3& v, double scale = 1.0) {
 struct Options {
   std::string output;
   SimParams params;
+  bool rest_given = false;  ///< --rest was given (the default 3 s may exceed a short --duration)
 };
 
 Options parse(int argc, char** argv, bool& help) {
@@ -206,6 +208,7 @@ Options parse(int argc, char** argv, bool& help) {
       p.rate_hz = number(name, value(), 1.0, 10000.0, false);
     } else if (name == "--rest") {
       p.rest_s = number(name, value(), 0.0, 1e6, false);
+      o.rest_given = true;
     } else if (name == "--side") {
       const std::string v = value();
       if (v == "right") {
@@ -247,6 +250,10 @@ Options parse(int argc, char** argv, bool& help) {
     }
   }
   if (o.output.empty()) throw CliError{"missing -o OUT.csv (use '-o -' for stdout)"};
+  if (o.rest_given && o.params.rest_s > o.params.duration_s) {
+    throw CliError{"--rest " + fmt("%g", o.params.rest_s) + " s is longer than --duration " +
+                   fmt("%g", o.params.duration_s) + " s (the still zero pose is part of the recording)"};
+  }
   const std::string invalid = elbowcal::sim::validate(o.params);
   if (!invalid.empty()) throw CliError{"invalid parameters: " + invalid};
   return o;
@@ -306,22 +313,32 @@ int main(int argc, char** argv) {
 
   elbowcal::recording::RecordingWriter writer;
   std::string error;
+  elbowcal::recording::install_output_guard();  // SIGINT/SIGTERM mid-run: the partial file is removed
   if (!writer.open(opts.output, columns, error)) {
     std::fprintf(stderr, "elbow-sim: %s\n", error.c_str());
     return 1;
   }
+  const bool to_file = opts.output != "-";
+  if (to_file) elbowcal::recording::guard_output(opts.output);
+  // A failed run leaves no file: the output exists exactly when the run succeeded.
+  auto fail = [&](const std::string& message) {
+    std::string ignored;
+    writer.close(ignored);
+    if (to_file && std::remove(opts.output.c_str()) == 0) {
+      std::fprintf(stderr, "elbow-sim: %s (partial %s removed)\n", message.c_str(), opts.output.c_str());
+    } else {
+      std::fprintf(stderr, "elbow-sim: %s\n", message.c_str());
+    }
+    elbowcal::recording::release_outputs();
+    return 1;
+  };
   elbowcal::sim::SimSample s;
   while (sim.next(s)) {
     const elbowcal::recording::TruthAngles truth{s.truth.flexion_true_deg, s.truth.pronation_true_deg};
-    if (!writer.write(s.imu, truth, error)) {
-      std::fprintf(stderr, "elbow-sim: %s\n", error.c_str());
-      return 1;
-    }
+    if (!writer.write(s.imu, truth, error)) return fail(error);
   }
-  if (!writer.close(error)) {
-    std::fprintf(stderr, "elbow-sim: %s\n", error.c_str());
-    return 1;
-  }
+  if (!writer.close(error)) return fail(error);
+  elbowcal::recording::release_outputs();
 
   const SimParams& p = opts.params;
   std::fprintf(stderr, "elbow-sim: wrote %zu samples (%g s at %g Hz, %s) to %s\n", sim.sample_count(), p.duration_s,

@@ -24,6 +24,8 @@ constexpr uint64_t kMinBlocks = 10;
 constexpr double kQuietAccFraction = 0.1;
 /// Gyro/tilt gain beyond which the gyro is not in the unit given (57.3 for deg/s read as rad/s).
 constexpr double kGainUnitMismatch = 10.0;
+/// The unit test needs at least this agreement (deg/s read as rad/s keeps the direction: about 0.9).
+constexpr double kUnitMinAgreement = 0.5;
 /// A sign hypothesis other than "as read" must agree at least this well ...
 constexpr double kFlipMinAgreement = 0.6;
 /// ... and by this much better than "as read".
@@ -336,7 +338,8 @@ std::string InputChecks::check_agreement(int imu, const std::string& name) {
     if (agreement_[index(k, imu)].blocks > agreement_[index(scale, imu)].blocks) scale = k;
   }
   const GravityAgreement& a = agreement_[index(scale, imu)];
-  if (a.blocks < kMinBlocks) return {};
+  // Without agreement the accelerometer does not follow the gyro at all: the gain then says nothing.
+  if (a.blocks < kMinBlocks || a.agreement(a.best()) < kUnitMinAgreement) return {};
   const int best = a.best();
   const double gain = a.gain(best);
   const std::string what = imu_name(imu) + ": the gyro turns the gravity direction " + num("%.1f", gain) +
@@ -346,8 +349,6 @@ std::string InputChecks::check_agreement(int imu, const std::string& name) {
     const std::string text = what + ": the gyros look like deg/s, not rad/s; give --gyro-unit deg/s";
     if (!units_.gyro_given) return name + ": " + text + " (or --gyro-unit rad/s if they are rad/s)";
     warn("gyro_unit", text);
-  } else if (units_.gyro == GyroUnit::deg_s && gain > 0.0 && gain < 1.0 / kGainUnitMismatch) {
-    warn("gyro_unit", what + ": the gyros look like rad/s already; drop --gyro-unit deg/s");
   }
   return {};
 }

@@ -31,7 +31,12 @@ void install_output_guard() {
   action.sa_handler = remove_outputs_and_reraise;
   sigemptyset(&action.sa_mask);
   for (const int sig : kSignals) sigaddset(&action.sa_mask, sig);  // one handler run at a time
-  for (const int sig : kSignals) sigaction(sig, &action, nullptr);
+  for (const int sig : kSignals) {
+    struct sigaction old {};
+    // A signal the caller ignores (nohup, a background job's SIGINT) stays ignored.
+    if (sigaction(sig, nullptr, &old) == 0 && old.sa_handler == SIG_IGN) continue;
+    sigaction(sig, &action, nullptr);
+  }
 }
 
 bool guard_output(const std::string& path) {

@@ -12,7 +12,7 @@ namespace elbowcal::recording {
 
 constexpr std::size_t kMaxGuardedFiles = 4;
 
-/// Installs the handler once (later calls do nothing).
+/// Installs the handler once (later calls do nothing); signals already ignored stay ignored.
 void install_output_guard();
 /// Adds a file this run has just created: a signal from now on removes it. False when the list is full
 /// or the path is longer than 4095 bytes (then the file is not guarded).
