@@ -36,6 +36,7 @@ void cross_check_line_sources(std::string_view input) {
     check(sa == sb);
     if (sa != LineStatus::ok) break;
     check(a == b);
+    check(memory.last_line_terminated() == buffered.last_line_terminated());
     check(a.size() <= kMaxLineBytes);
     check(a.find('\n') == std::string::npos);
   }

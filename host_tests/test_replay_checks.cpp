@@ -204,10 +204,19 @@ TEST_F(ReplayChecks, GyroInDegPerSecondIsAnErrorNamingTheOption) {
   EXPECT_FALSE(has(fixed.err, "warning")) << fixed.err;
   EXPECT_TRUE(has(fixed.summary, "\"zero_pose_taken\":true")) << fixed.summary;
   EXPECT_TRUE(has(fixed.summary, "\"gyro\":\"deg/s\"")) << fixed.summary;
+  // Slow motion in deg/s stays under 35 "rad/s"; the gyro/gravity gain still shows it.
+  Csv slow = simulated(3, "--no-mag --speed 0.2");
+  slow.scale(kGyroColumns, 180.0 / 3.14159265358979323846);
+  const Result s = replay(slow.text());
+  EXPECT_EQ(s.exit_code, 1);
+  EXPECT_TRUE(has(s.err, "IMU1: the gyro turns the gravity direction")) << s.err;
+  EXPECT_TRUE(has(s.err, "times as fast as the accelerometer sees it turn")) << s.err;
+  EXPECT_TRUE(has(s.err, "--gyro-unit deg/s")) << s.err;
   // Given as rad/s on purpose: a warning, not an error.
   const Result given = replay(c.text(), "--gyro-unit rad/s");
   EXPECT_EQ(given.exit_code, 0) << given.err;
-  EXPECT_TRUE(has(given.err, "warning: IMU1: the gyro turns the gravity direction")) << given.err;
+  EXPECT_TRUE(has(given.err, "warning: IMU1: ")) << given.err;
+  EXPECT_TRUE(has(given.err, "look like deg/s")) << given.err;
 }
 
 TEST_F(ReplayChecks, AccelerometerInGIsAnErrorNamingTheOption) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "elbowcal/recording/input_checks.hpp"
+#include "elbowcal/recording/json_object.hpp"
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
@@ -259,70 +260,6 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-// Summary JSON helpers: numbers in the shortest round-trip form, null when absent or non-finite.
-struct JsonObject {
-  std::string text = "{";
-  bool first = true;
-  void key(const char* k) {
-    if (!first) text += ',';
-    first = false;
-    text += '"';
-    text += k;
-    text += "\":";
-  }
-  void number(const char* k, double v) {
-    key(k);
-    if (!append_shortest(text, v)) text += "null";
-  }
-  void number_or_null(const char* k, bool valid, double v) {
-    key(k);
-    if (!valid || !append_shortest(text, v)) text += "null";
-  }
-  void integer(const char* k, uint64_t v) {
-    key(k);
-    text += std::to_string(v);
-  }
-  void boolean(const char* k, bool v) {
-    key(k);
-    text += v ? "true" : "false";
-  }
-  void string(const char* k, const std::string& v) {
-    key(k);
-    text += '"';
-    for (const char c : v) {
-      const auto u = static_cast<unsigned char>(c);
-      if (c == '"' || c == '\\') {
-        text += '\\';
-        text += c;
-      } else if (u < 0x20) {
-        char buf[8];
-        std::snprintf(buf, sizeof buf, "\\u%04x", u);
-        text += buf;
-      } else {
-        text += c;
-      }
-    }
-    text += '"';
-  }
-  void vec(const char* k, bool valid, const Vec3& v) {
-    key(k);
-    if (!valid || !v.allFinite()) {
-      text += "null";
-      return;
-    }
-    text += '[';
-    for (int i = 0; i < 3; ++i) {
-      if (i) text += ',';
-      append_shortest(text, v[i]);
-    }
-    text += ']';
-  }
-  void raw(const char* k, const std::string& json) {
-    key(k);
-    text += json;
-  }
-  std::string done() { return text + "}"; }
-};
 
 // Summary text: a non-finite value (a tracker bug) prints as "n/a", never as nan.
 std::string fmt(const char* format, double v) {

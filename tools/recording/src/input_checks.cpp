@@ -37,6 +37,12 @@ constexpr double kAccLooksLikeG_lo = 0.5;
 constexpr double kAccLooksLikeG_hi = 2.0;
 /// Values beyond this do not enter the agreement test (1e308 would overflow its sums).
 constexpr double kAgreementMaxValue = 1e6;
+/// The gyro's 99th percentile |w| beyond which the rates look like deg/s [rad/s, as read].
+constexpr double kGyroP99DegPerSecond = 35.0;
+/// |w| histogram: bin width and range [rad/s]; rows needed for the percentile.
+constexpr double kGyroBin_rad_s = 0.25;
+constexpr std::size_t kGyroBins = 800;
+constexpr uint64_t kMinGyroRows = 100;
 /// |acc| histogram: bin width and range [m/s^2].
 constexpr double kAccBin_m_s2 = 0.05;
 constexpr std::size_t kAccBins = 8000;
@@ -227,6 +233,14 @@ bool InputChecks::add_row(RecordingRow& row) {
     add_agreement(imu, s.gyr_rad_s, s.acc_m_s2, dt, usable);
   }
   if (!row.sample_finite) return gap;
+  for (int imu = 0; imu < 2; ++imu) {  // before the full-scale test: deg/s rates pass 69.8 "rad/s"
+    std::vector<uint32_t>& h = gyro_histogram_[static_cast<std::size_t>(imu)];
+    if (h.empty()) h.assign(kGyroBins, 0);
+    const double w = (imu == 0 ? row.sample.upper : row.sample.fore).gyr_rad_s.norm();
+    const double bin = std::isfinite(w) ? std::min(w / kGyroBin_rad_s, static_cast<double>(kGyroBins - 1))
+                                        : static_cast<double>(kGyroBins - 1);
+    ++h[static_cast<std::size_t>(bin)];
+  }
   if (const char* field = beyond_full_scale(row.sample)) {
     ++beyond_rows_;
     if (first_beyond_line_ == 0) {
@@ -332,7 +346,38 @@ void InputChecks::check_acc_scale(int imu) {
                     to_string(units_.acc) + "); the still detection and the zero pose rely on |acc| = g");
 }
 
+// The gyros' rates: in rad/s a limb's 99th percentile stays far below 35 rad/s (2000 deg/s, the
+// common full scale); deg/s read as rad/s puts ordinary motion there.
+std::string InputChecks::check_gyro_rates(int imu, const std::string& name) {
+  const double p99 = gyro_p99_rad_s(imu);
+  if (units_.gyro != GyroUnit::rad_s || !(p99 > kGyroP99DegPerSecond)) return {};
+  const std::string text = imu_name(imu) + ": 1 % of the gyro rates exceed " + num("%.0f", p99) +
+                           " rad/s (a limb rarely turns at 35 rad/s, 2000 deg/s): the gyros look like deg/s, "
+                           "not rad/s; give --gyro-unit deg/s";
+  if (!units_.gyro_given) return name + ": " + text + " (or --gyro-unit rad/s if they are rad/s)";
+  warn("gyro_unit", text);
+  return {};
+}
+
+double InputChecks::gyro_p99_rad_s(int imu) const {
+  const std::vector<uint32_t>& h = gyro_histogram_[static_cast<std::size_t>(imu)];
+  uint64_t total = 0;
+  for (const uint32_t n : h) total += n;
+  if (total < kMinGyroRows) return std::numeric_limits<double>::quiet_NaN();
+  uint64_t seen = 0;
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    seen += h[i];
+    if (100 * seen >= 99 * total) return (static_cast<double>(i) + 1.0) * kGyroBin_rad_s;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
 std::string InputChecks::check_agreement(int imu, const std::string& name) {
+  const std::string rates = check_gyro_rates(imu, name);
+  if (!rates.empty()) return rates;
+  for (const InputWarning& w : warnings_) {
+    if (w.check == "gyro_unit" && w.message.rfind(imu_name(imu), 0) == 0) return {};  // said once
+  }
   int scale = 0;  // the unit test on the block length with the most blocks
   for (int k = 1; k < kScales; ++k) {
     if (agreement_[index(k, imu)].blocks > agreement_[index(scale, imu)].blocks) scale = k;
@@ -464,6 +509,8 @@ std::string InputChecks::json() const {
     j += shortest_or_null(l.agreement(l.best()));
     j += ",\"acc_median_m_s2\":";
     j += shortest_or_null(acc_median_m_s2(imu));
+    j += ",\"gyro_p99_rad_s\":";
+    j += shortest_or_null(gyro_p99_rad_s(imu));
     j += '}';
   }
   j += "],\"imu_order\":{\"tested\":";

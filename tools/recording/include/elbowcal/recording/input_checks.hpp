@@ -137,6 +137,7 @@ class InputChecks {
   const ImuOrder& order() const { return order_; }
   const InputUnits& units() const { return units_; }
   double acc_median_m_s2(int imu) const;  ///< median |acc| over the run (NaN without rows)
+  double gyro_p99_rad_s(int imu) const;   ///< 99th percentile |gyro| as read (NaN under 100 rows)
   static constexpr std::size_t kMaxListedGaps = 20;
 
   /// The findings as one JSON object (the summary's "input_checks").
@@ -160,6 +161,7 @@ class InputChecks {
   void check_flip(int imu);
   void warn(const char* check, std::string message);
   std::string check_agreement(int imu, const std::string& name);
+  std::string check_gyro_rates(int imu, const std::string& name);
   void check_acc_scale(int imu);
 
   InputUnits units_;
@@ -175,7 +177,8 @@ class InputChecks {
   double last_t_s_ = 0.0;
   std::array<GravityAgreement, 2 * kScales> agreement_{};  ///< [scale * 2 + imu]
   std::array<Block, 2 * kScales> block_{};
-  std::array<std::vector<uint32_t>, 2> acc_histogram_{};  ///< |acc| in 0.01 m/s^2 bins
+  std::array<std::vector<uint32_t>, 2> acc_histogram_{};   ///< |acc| in 0.05 m/s^2 bins
+  std::array<std::vector<uint32_t>, 2> gyro_histogram_{};  ///< |gyro| in 0.25 rad/s bins (to 200)
   ImuOrder order_;
 };
 
