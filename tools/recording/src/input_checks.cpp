@@ -178,8 +178,8 @@ std::string InputChecks::check_probe(const std::vector<RecordingRow>& rows, doub
     acc_reference_m_s2_[static_cast<std::size_t>(imu)] = std::isfinite(m) && m > 0.0 ? m : kStandardGravity_m_s2;
   }
   if (differences > 0 && median_period_s > kMaxPlausiblePeriod_s) {
-    std::string text = name + ": t steps by a median of " + num("%g", median_period_s) + " " +
-                       to_string(units_.time) + " over the first " + std::to_string(differences) +
+    std::string text = name + ": t steps by a median of " + num("%g", median_period_s) + " (read as " +
+                       to_string(units_.time) + ") over the first " + std::to_string(differences) +
                        " time differences, a sample rate of " + num("%.3f", 1.0 / median_period_s) + " Hz";
     if (!units_.time_given) {
       const bool micro = median_period_s >= 1000.0 * kMaxPlausiblePeriod_s;
