@@ -124,7 +124,11 @@ class ReplayChecks : public ::testing::Test {
   void SetUp() override {
     if (!fs::exists(kReplay) || !fs::exists(kSim)) GTEST_SKIP() << "elbow-replay or elbow-sim not built";
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("elbowcal_checks_" + std::to_string(::getpid()) + "_" + info->name());
+    std::string name = "elbowcal_checks_";
+    name += std::to_string(::getpid());
+    name += '_';
+    name += info->name();
+    dir_ = fs::temp_directory_path() / name;
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -141,7 +145,10 @@ class ReplayChecks : public ::testing::Test {
 
   /// A simulated recording (40 s, 6D, seed as given).
   Csv simulated(int seed, const std::string& extra = "--no-mag") {
-    const fs::path p = dir_ / ("sim" + std::to_string(seed) + ".csv");
+    std::string name = "sim";
+    name += std::to_string(seed);
+    name += ".csv";
+    const fs::path p = dir_ / name;
     fs::remove(p);
     const std::string cmd = elbowcal::test::emulator_prefix() + q(kSim) + " -o " + q(p) + " --seed " +
                             std::to_string(seed) + " " + extra + " 2>/dev/null";
@@ -246,7 +253,9 @@ TEST_F(ReplayChecks, FlippedAccelerometerAxisIsNamed) {
     c.scale({axis}, -1.0);
     const Result r = replay(c.text());
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    EXPECT_TRUE(has(r.err, std::string(axis) + " looks sign-flipped")) << r.err;
+    std::string expected = axis;
+    expected += " looks sign-flipped";
+    EXPECT_TRUE(has(r.err, expected)) << r.err;
     EXPECT_TRUE(has(r.summary, "\"check\":\"acc_sign\"")) << r.summary;
   }
 }
@@ -380,7 +389,10 @@ int signal_mid_run(const std::string& command, const fs::path& fifo, const std::
   EXPECT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   const pid_t pid = ::fork();
   if (pid == 0) {
-    const std::string cmd = "exec " + command + " <" + q(fifo);
+    std::string cmd = "exec ";
+    cmd += command;
+    cmd += " <";
+    cmd += q(fifo);
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }

@@ -158,9 +158,12 @@ TEST_F(SimCliTest, RestAsLongAsTheDurationIsAccepted) {
 // A write failure (here the file size limit, with SIGXFSZ ignored so that write() fails with EFBIG)
 // leaves no partial file: the output exists exactly when the run succeeded.
 TEST_F(SimCliTest, WriteFailureRemovesThePartialFile) {
-  const std::string cmd = "trap '' XFSZ; ulimit -f 20; exec " + elbowcal::test::emulator_prefix() + kBinary +
+  const std::string cmd = std::string("trap '' XFSZ; ulimit -f 20; exec ") + elbowcal::test::emulator_prefix() + kBinary +
                           " -o " + path("big.csv") + " --duration 40 2>" + path("stderr");
-  const int status = std::system(("sh -c \"" + cmd + "\"").c_str());
+  std::string shell = "sh -c \"";
+  shell += cmd;
+  shell += '"';
+  const int status = std::system(shell.c_str());
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 1) << err();
   EXPECT_NE(err().find("write failed"), std::string::npos) << err();
@@ -171,7 +174,7 @@ TEST_F(SimCliTest, WriteFailureRemovesThePartialFile) {
 TEST_F(SimCliTest, SigtermMidRunRemovesThePartialFile) {
   const pid_t pid = ::fork();
   if (pid == 0) {
-    const std::string cmd = "exec " + elbowcal::test::emulator_prefix() + kBinary + " -o " + path("long.csv") +
+    const std::string cmd = std::string("exec ") + elbowcal::test::emulator_prefix() + kBinary + " -o " + path("long.csv") +
                             " --duration 100000 2>/dev/null";
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);

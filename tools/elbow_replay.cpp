@@ -211,15 +211,15 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.zero_at_t_s = t;
     } else if (arg == "--gyro-unit") {
       if (!value(v) || !unit_option(v, opt.units.gyro, opt.units.gyro_given)) {
-        return usage_error("--gyro-unit must be rad/s or deg/s, not \"" + v + "\"");
+        return usage_error(std::string("--gyro-unit must be rad/s or deg/s, not \"") + v + "\"");
       }
     } else if (arg == "--acc-unit") {
       if (!value(v) || !unit_option(v, opt.units.acc, opt.units.acc_given)) {
-        return usage_error("--acc-unit must be m/s2 or g, not \"" + v + "\"");
+        return usage_error(std::string("--acc-unit must be m/s2 or g, not \"") + v + "\"");
       }
     } else if (arg == "--time-unit") {
       if (!value(v) || !unit_option(v, opt.units.time, opt.units.time_given)) {
-        return usage_error("--time-unit must be s, ms or us, not \"" + v + "\"");
+        return usage_error(std::string("--time-unit must be s, ms or us, not \"") + v + "\"");
       }
     } else if (arg == "--startup-until-timeout") {
       opt.startup_until_timeout = true;

@@ -251,7 +251,7 @@ Options parse(int argc, char** argv, bool& help) {
   }
   if (o.output.empty()) throw CliError{"missing -o OUT.csv (use '-o -' for stdout)"};
   if (o.rest_given && o.params.rest_s > o.params.duration_s) {
-    throw CliError{"--rest " + fmt("%g", o.params.rest_s) + " s is longer than --duration " +
+    throw CliError{std::string("--rest ") + fmt("%g", o.params.rest_s) + " s is longer than --duration " +
                    fmt("%g", o.params.duration_s) + " s (the still zero pose is part of the recording)"};
   }
   const std::string invalid = elbowcal::sim::validate(o.params);
