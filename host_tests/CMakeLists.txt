@@ -70,3 +70,19 @@ if(ELBOWCAL_PYTHON3 AND TARGET elbow-replay AND NOT CMAKE_CROSSCOMPILING)
                    --skip-if-absent)
   set_tests_properties(rig_report PROPERTIES SKIP_RETURN_CODE 77 LABELS "host;data" TIMEOUT 300)
 endif()
+
+# elbow-plot (tools/plot, docs/plot.md): unit tests of the range-of-motion and repetition computation,
+# and the CLI end to end on a short elbow-sim -> elbow-replay run (figure and report written and
+# non-trivial, -o never overwrites, a missing column fails naming file, line and column). Debian's
+# python3 (/usr/bin/python3) first: python3-numpy and python3-matplotlib are installed for it, whatever
+# other python3 is on PATH. Host builds only (the test runs the built tools directly).
+find_program(ELBOWCAL_PLOT_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(ELBOWCAL_PLOT_PYTHON3 NAMES python3)
+if(ELBOWCAL_PLOT_PYTHON3 AND TARGET elbow-replay AND TARGET elbow-sim AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME plot_unit
+           COMMAND "${ELBOWCAL_PLOT_PYTHON3}" "${CMAKE_SOURCE_DIR}/tools/plot/test_elbow_plot.py")
+  add_test(NAME plot_cli
+           COMMAND "${ELBOWCAL_PLOT_PYTHON3}" "${CMAKE_SOURCE_DIR}/tools/plot/test_elbow_plot_cli.py"
+                   --bin "$<TARGET_FILE_DIR:elbow-replay>" --plot "${CMAKE_SOURCE_DIR}/tools/plot/elbow_plot.py")
+  set_tests_properties(plot_unit plot_cli PROPERTIES LABELS "host;plot" TIMEOUT 300)
+endif()

@@ -21,3 +21,11 @@ if(ELBOWCAL_BUILD_HOST_TOOLS AND EXISTS "${ELBOWCAL_BROAD_CLI}")
   target_include_directories(elbowcal_broad SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
   elbowcal_tool(elbow-broad broad/cli/elbow_broad.cpp elbowcal_broad elbowcal_core)
 endif()
+
+# elbow-plot (tools/plot/elbow_plot.py, docs/plot.md): figures and the range-of-motion report, Python 3
+# with Debian's numpy and matplotlib. Its own install component, left out of the default install and so
+# of the .deb (the wearable needs no matplotlib; scripts/package.sh checks that every /usr/bin file is an
+# ELF of the package's architecture):
+#   cmake --install build/host-release --component plot [--prefix DIR]   ->   DIR/bin/elbow-plot
+install(PROGRAMS "${CMAKE_CURRENT_SOURCE_DIR}/plot/elbow_plot.py" DESTINATION bin RENAME elbow-plot
+        COMPONENT plot EXCLUDE_FROM_ALL)
