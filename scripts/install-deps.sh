@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package the build needs. Idempotent: packages already present are not
+# Installs every Debian 12 package that the README's commands (scripts/demo.sh, scripts/test.sh), the
+# build and the tools they call need. Idempotent: packages already present are not
 # touched, and apt-get update runs only when something is missing.
 #   scripts/install-deps.sh            host build, tests, benchmarks, fuzzing
 #   scripts/install-deps.sh --cross    also the aarch64/armhf cross toolchains and qemu-user
@@ -15,7 +16,9 @@ HOST_PACKAGES=(
   libhdf5-dev            # elbow-broad only (host tool, never the firmware)
   clang-14 libclang-rt-14-dev   # libFuzzer target for the CSV reader
   valgrind               # callgrind instruction counts
-  python3                # scripts/*.py (rig_report test, reports)
+  python3                # scripts/*.py (demo's table, rig_report test, reports)
+  python3-numpy python3-matplotlib   # elbow-plot (tools/plot): demo's figure, the plot_* tests
+  dpkg-dev file          # cpack's DEB generator: dpkg-shlibdeps, and file to find the ELF binaries
 )
 CROSS_ARCHES=(arm64 armhf)
 CROSS_PACKAGES=(qemu-user g++-aarch64-linux-gnu g++-arm-linux-gnueabihf)

@@ -300,6 +300,9 @@ def draw(fig, out, rec, times, title):
                                     ("pronation_true_deg", "darkslategray", "pronation true")):
             if name in rec:
                 ax_a.plot(x, rec[name], color=colour, lw=1.0, ls="--", zorder=3, label=label)
+    if np.isnan(out["flexion_deg"]).all() and np.isnan(out["pronation_deg"]).all():
+        ax_a.text(0.5, 0.5, "no angles in the output (the axes did not converge)", transform=ax_a.transAxes,
+                  ha="center", va="center", fontsize=11, color="0.3")
     ax_a.set_ylabel("angle [deg]")
     ax_a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
 
@@ -341,6 +344,8 @@ def draw(fig, out, rec, times, title):
     from matplotlib.lines import Line2D
     handles, _ = ax_s.get_legend_handles_labels()
     handles += [Line2D([], [], color=c, lw=1.3, ls=":", label=l) for _, c, l in marks]
+    if not times.get("converged"):
+        handles.append(Line2D([], [], lw=0, label="converged: never"))
     ax_s.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.25), fontsize=9, frameon=False)
     ax_f.set_title(title, loc="left", fontsize=11)
     ax_s.set_xlim(x[0], x[-1] + dt)
