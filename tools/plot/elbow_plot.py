@@ -348,7 +348,7 @@ def draw(fig, out, rec, times, title):
         handles.append(Line2D([], [], lw=0, label="converged: never"))
     ax_s.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.25), fontsize=9, frameon=False)
     ax_f.set_title(title, loc="left", fontsize=11)
-    ax_s.set_xlim(x[0], x[-1] + dt)
+    ax_s.set_xlim(x[0], x[-1] + (dt if dt > 0 else 1.0))
     return axes
 
 
@@ -449,16 +449,21 @@ def main(argv=None):
         fig = plt.figure(figsize=(12, 10.5), layout="constrained")
         draw(fig, out, rec, times, title)
     try:
-        with open(args.figure, "xb") as f:  # "x": never overwrite, even if it appeared meanwhile
-            fig.savefig(f, format=ext[1:], dpi=100)
+        f = open(args.figure, "xb")  # "x": never overwrite, even if it appeared meanwhile
     except FileExistsError:
         print(f"elbow-plot: {args.figure} exists; not overwriting it", file=sys.stderr)
         return 1
     except OSError as e:
         print(f"elbow-plot: cannot write {args.figure}: {e.strerror}", file=sys.stderr)
         return 1
-    except Exception:
+    try:
+        with f:
+            fig.savefig(f, format=ext[1:], dpi=100)
+    except BaseException as e:
         os.unlink(args.figure)  # ours (created above): no half-written figure left behind
+        if isinstance(e, OSError):
+            print(f"elbow-plot: cannot write {args.figure}: {e.strerror or e}", file=sys.stderr)
+            return 1
         raise
     print(args.figure)
     return 0
