@@ -462,7 +462,8 @@ TEST(FirmwareE2E, RealtimeNotPermittedGivesExactlyOneWarning) {
     args = {"/usr/bin/setpriv", "--inh-caps=-all", "--ambient-caps=-all", "--bounding-set=-all", "--"};
   }
   TempDir dir;
-  args.insert(args.end(), {kElbowd, "--simulate", "--duration", "2", "--speed", "4"});
+  // At speed 1 (100 ticks a second): at speed 4 a loaded 2-core machine missed most ticks (35 rows).
+  args.insert(args.end(), {kElbowd, "--simulate", "--duration", "2", "--speed", "1"});
   ASSERT_EQ(run(args, dir / "out.csv", dir / "err.txt"), 0) << read_file(dir / "err.txt");
   const std::string err = read_file(dir / "err.txt");
   int warnings = 0;
