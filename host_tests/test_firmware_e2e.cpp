@@ -21,6 +21,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -374,6 +375,32 @@ TEST(FirmwareE2E, CheckConfigExitCodes) {
 }  // namespace
 
 namespace {
+
+TEST(FirmwareE2E, AutomaticLogNamesNeverCollide) {
+  // Three instances started in the same second all choose the same free name; O_EXCL lets one create
+  // it, and the other two take the next free suffixes instead of exiting with "already exists".
+  TempDir dir;
+  { std::ofstream(dir / "logs.toml") << "[output]\nraw_log_dir = \"" << dir.path << "\"\nstdout = \"none\"\n"; }
+  // Start just after a second boundary, so that all three name their log in the same second.
+  const auto now = std::chrono::system_clock::now().time_since_epoch();
+  const auto into_second = now - std::chrono::duration_cast<std::chrono::seconds>(now);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1050) - into_second);
+  std::vector<pid_t> pids;
+  for (int k = 0; k < 3; ++k) {
+    pids.push_back(spawn({kElbowd, "--simulate", "--duration", "1", "--config", dir / "logs.toml"},
+                         dir / ("o" + std::to_string(k)), dir / ("e" + std::to_string(k))));
+  }
+  for (int k = 0; k < 3; ++k) {
+    const int status = wait_for(pids[k], 60.0 * test::slowdown());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(dir / ("e" + std::to_string(k)));
+  }
+  int logs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path)) {
+    const std::string name = e.path().filename().string();
+    logs += name.rfind("elbowd-", 0) == 0 && name.size() > 4 && name.compare(name.size() - 4, 4, ".csv") == 0;
+  }
+  EXPECT_EQ(logs, 3);
+}
 
 TEST(FirmwareE2E, CheckMountingReportsARotatedSimulatedMagnetometer) {
   TempDir dir;

@@ -251,7 +251,20 @@ bool OutputWriter::open(std::string& error) {
     columns.mag_upper = options_.raw_log_mag_upper;
     columns.mag_fore = options_.raw_log_mag_fore;
     columns.comments = options_.raw_log_comments;
-    if (!raw_log_.open(options_.raw_log_path, columns, error)) return false;
+    // O_EXCL decides: an automatic name taken meanwhile by another instance moves on to a free suffix.
+    const std::string first = options_.raw_log_path;
+    const std::string stem = first.size() > 4 && first.compare(first.size() - 4, 4, ".csv") == 0
+                                 ? first.substr(0, first.size() - 4)
+                                 : first;
+    std::string path = first;
+    for (int suffix = 2; !raw_log_.open(path, columns, error); ++suffix) {
+      if (!options_.raw_log_path_automatic || suffix > 999 || ::access(path.c_str(), F_OK) != 0) return false;
+      path = stem;
+      path += '-';
+      path += std::to_string(suffix);
+      path += ".csv";
+    }
+    options_.raw_log_path = path;
   }
   next_flush_ns_ = real_now_ns() + options_.flush_interval_ns;
   next_sync_ns_ = real_now_ns() + 10'000'000'000;

@@ -254,6 +254,7 @@ int main(int argc, char** argv) {
       out.raw_log_path = raw_log_path;
     } else if (have_config_file && config.raw_log_enabled) {
       out.raw_log_path = unique_raw_log_path(config.raw_log_dir);
+      out.raw_log_path_automatic = true;
     }
   }
   {

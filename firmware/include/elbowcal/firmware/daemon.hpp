@@ -139,6 +139,9 @@ struct OutputOptions {
   std::string udp_address = "127.0.0.1";
   uint16_t udp_port = 9870;
   std::string raw_log_path;                        ///< "" = no raw log; must not exist
+  /// raw_log_path came from unique_raw_log_path(): if another instance creates it first (the same
+  /// second), the next free name is taken ("-2", "-3", ... before ".csv") instead of giving up.
+  bool raw_log_path_automatic = false;
   bool raw_log_mag_upper = false;                  ///< raw log has mag1_* columns
   bool raw_log_mag_fore = false;                   ///< raw log has mag2_* columns
   std::vector<std::string> raw_log_comments;       ///< "# ..." lines before the header
@@ -162,6 +165,7 @@ class OutputWriter {
   const LatencyHistogram& latency() const { return latency_; }
   uint64_t rows() const { return rows_; }
   uint64_t udp_errors() const { return udp_errors_; }
+  /// The raw log actually opened (an automatic name may have moved on to a free suffix).
   const std::string& raw_log_path() const { return options_.raw_log_path; }
 
  private:
