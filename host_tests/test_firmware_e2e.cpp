@@ -370,6 +370,11 @@ TEST(FirmwareE2E, CheckConfigExitCodes) {
             std::string::npos)
       << read_file(dir / "e");
   EXPECT_FALSE(exists(dir.path + "/--udp"));
+  // A malformed --udp address gets an address error (a quote in it used to give a TOML syntax error).
+  EXPECT_EQ(run({kElbowd, "--simulate", "--udp", "1.2.3\"x:99"}, dir / "o", dir / "e"), 2);
+  EXPECT_NE(read_file(dir / "e").find("--udp: \"1.2.3\"x\" is not an IPv4 address"), std::string::npos)
+      << read_file(dir / "e");
+  EXPECT_EQ(read_file(dir / "e").find("TOML syntax error"), std::string::npos) << read_file(dir / "e");
 }
 
 }  // namespace

@@ -1,4 +1,6 @@
 // elbowd: the elbow-angle daemon. See docs/firmware.md.
+#include <arpa/inet.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -206,8 +208,15 @@ int main(int argc, char** argv) {
     uint64_t port = 0;
     if (colon == std::string::npos || !parse_u64(udp_override.c_str() + colon + 1, port) || port == 0 || port > 65535)
       return usage_error("--udp needs ADDR:PORT, e.g. 127.0.0.1:9870");
-    const ConfigResult probe = parse_config("[output]\nudp_address = \"" + udp_override.substr(0, colon) + "\"\n", "--udp");
-    if (!probe.ok()) return usage_error("--udp: " + probe.errors[0].message);
+    // The address itself, not a TOML snippet built from it (a quote in it gave a TOML syntax error).
+    const std::string address = udp_override.substr(0, colon);
+    in_addr parsed{};
+    if (::inet_pton(AF_INET, address.c_str(), &parsed) != 1) {
+      std::string why("--udp: \"");
+      why += address;
+      why += "\" is not an IPv4 address (ADDR:PORT, e.g. 127.0.0.1:9870)";
+      return usage_error(why);
+    }
     config.udp_enabled = true;
     config.udp_address = udp_override.substr(0, colon);
     config.udp_port = static_cast<uint16_t>(port);
