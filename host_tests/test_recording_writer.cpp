@@ -242,6 +242,31 @@ TEST_F(RecordingWriterTest, FlushMakesRowsVisible) {
   EXPECT_FALSE(w.write(s, std::nullopt, error));
 }
 
+TEST_F(RecordingWriterTest, TheBufferReachesTheFileInWholeRowsOnly) {
+  // Without a flush, the file grows only when the 64 KB buffer is full: at each such moment it must
+  // end on a row boundary (a SIGKILL then leaves whole rows), whatever the rows' lengths.
+  const std::string p = path("whole.csv");
+  RecordingWriter w;
+  std::string error;
+  ASSERT_TRUE(w.open(p, RecordingColumns{}, error)) << error;
+  PairedSample s;
+  std::uintmax_t last_size = 0;
+  int drains = 0;
+  for (int i = 0; i < 20000 && drains < 5; ++i) {
+    s.t_s = 0.01 * i + 1e-7 * (i % 7);  // rows of varying length
+    s.upper.gyr_rad_s = Vec3(0.1 * i, -1.0 / (i + 1), 3.0);
+    ASSERT_TRUE(w.write(s, std::nullopt, error)) << error;
+    const std::uintmax_t size = fs::file_size(p);
+    if (size == last_size) continue;
+    last_size = size;
+    ++drains;
+    const std::string text = slurp(p);
+    ASSERT_EQ(text.back(), '\n') << "the file ends mid-row after drain " << drains << " (" << size << " bytes)";
+  }
+  EXPECT_GE(drains, 2);
+  ASSERT_TRUE(w.close(error)) << error;
+}
+
 TEST_F(RecordingWriterTest, OutputErrorsAreReportedAndSticky) {
   // /dev/full accepts open() and fails every write with ENOSPC. The writer refuses to open an existing
   // path, so the test reaches it through stdout.

@@ -103,6 +103,9 @@ bool RecordingWriter::open(const std::string& path, const RecordingColumns& colu
 }
 
 bool RecordingWriter::append(const char* data, std::size_t size, std::string& error) {
+  // Whole rows only reach the file: a row that does not fit drains the buffer first, so a kill
+  // (even SIGKILL) between two write(2)s leaves a file that ends on a row boundary.
+  if (size <= buffer_.size() && used_ + size > buffer_.size() && !drain(error)) return false;
   while (size > 0) {
     if (used_ == buffer_.size() && !drain(error)) return false;
     const std::size_t n = std::min(size, buffer_.size() - used_);
