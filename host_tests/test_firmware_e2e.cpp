@@ -407,6 +407,28 @@ TEST(FirmwareE2E, AutomaticLogNamesNeverCollide) {
   EXPECT_EQ(logs, 3);
 }
 
+TEST(FirmwareE2E, ARawLogWriteFailureIsReportedWhenItHappens) {
+  // A file-size limit (EFBIG, as a full disk gives ENOSPC) mid-run: said at once, with the rows that
+  // reached the file, the run ends with exit 1, and the summary counts the rows on disk.
+  TempDir dir;
+  const std::string log = dir / "raw.csv";
+  std::string cmd = "ulimit -f 400; exec ";
+  cmd += test::emulator_prefix();
+  cmd += test::shell_quote(kElbowd);
+  cmd += " --simulate --duration 20 --speed 20 --stdout none --raw-log ";
+  cmd += test::shell_quote(log);
+  EXPECT_EQ(run({"/bin/sh", "-c", cmd}, dir / "o", dir / "e"), 1) << read_file(dir / "e");
+  const std::string err = read_file(dir / "e");
+  const auto said = err.find("elbowd: raw log: " + log + ": write failed after");
+  ASSERT_NE(said, std::string::npos) << err;
+  EXPECT_NE(err.find("the rest of this run is not logged", said), std::string::npos) << err;
+  // Said when it happened: before the end-of-run summary.
+  const auto summary = err.find("elbowd: summary");
+  ASSERT_NE(summary, std::string::npos) << err;
+  EXPECT_LT(said, summary) << err;
+  EXPECT_NE(err.find("rows written to it (of"), std::string::npos) << err;
+}
+
 TEST(FirmwareE2E, CheckMountingReportsARotatedSimulatedMagnetometer) {
   TempDir dir;
   { std::ofstream(dir / "9d.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"; }

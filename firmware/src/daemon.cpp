@@ -282,13 +282,34 @@ void OutputWriter::write_record(const TickRecord& record) {
     if (::sendto(udp_fd_, line.data(), line.size(), MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&addr),
                  sizeof addr) < 0) {
       ++udp_errors_;
+      report_udp_errors(errno);
     }
   }
   if (raw_log_.is_open()) {
     std::string err;
-    if (!raw_log_.write(record.input, std::nullopt, err) && error_.empty()) error_ = err;
+    if (!raw_log_.write(record.input, std::nullopt, err)) raw_log_failed(err);
   }
   ++rows_;
+}
+
+void OutputWriter::raw_log_failed(const std::string& err) {
+  // Said at once (the writer thread may print), once: the writer's error is sticky, so every later
+  // row fails the same way. The LED shows the fault pattern from here on.
+  if (!error_.empty()) return;
+  error_ = err;
+  status_.output_fault.store(true, std::memory_order_relaxed);
+  std::fprintf(stderr, "elbowd: raw log: %s; the rest of this run is not logged (%llu rows reached the file)\n",
+               err.c_str(), static_cast<unsigned long long>(raw_log_.rows_in_file()));
+}
+
+void OutputWriter::report_udp_errors(int err) {
+  const int64_t now = real_now_ns();
+  if (now < next_udp_report_ns_) return;
+  next_udp_report_ns_ = now + 10'000'000'000;  // rate limit: a missing listener fails every row
+  std::fprintf(stderr, "elbowd: udp %s:%u: send failed (%s); %llu errors so far, reported at most every 10 s\n",
+               options_.udp_address.c_str(), static_cast<unsigned>(options_.udp_port), std::strerror(err),
+               static_cast<unsigned long long>(udp_errors_));
+  udp_errors_reported_ = udp_errors_;
 }
 
 void OutputWriter::flush_if_due(bool force) {
@@ -304,7 +325,7 @@ void OutputWriter::flush_if_due(bool force) {
       next_sync_ns_ = now + 10'000'000'000;
       ok = raw_log_.sync(err);
     }
-    if (!ok && error_.empty()) error_ = err;
+    if (!ok) raw_log_failed(err);
   }
 }
 
@@ -422,7 +443,8 @@ void Daemon::print_summary(const OutputWriter& writer, const TickProcessor& proc
                  c.bus_errors ? h->imu->last_error() : "");
   }
   if (!writer.raw_log_path().empty()) {
-    std::fprintf(stderr, "elbowd: raw log %s: %llu rows\n", writer.raw_log_path().c_str(),
+    std::fprintf(stderr, "elbowd: raw log %s: %llu rows written to it (of %llu output rows)\n",
+                 writer.raw_log_path().c_str(), static_cast<unsigned long long>(writer.raw_log_rows_in_file()),
                  static_cast<unsigned long long>(writer.rows()));
   }
 }
@@ -440,6 +462,7 @@ int Daemon::run() {
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGUSR1);
   sigaddset(&signals, SIGPIPE);  // a closed stdout reader: write errors instead of death
+  sigaddset(&signals, SIGXFSZ);  // a file-size limit: a write error (EFBIG) instead of death
   sigset_t old_mask;
   pthread_sigmask(SIG_BLOCK, &signals, &old_mask);
   const int sig_fd = signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK);
@@ -552,7 +575,8 @@ int Daemon::run() {
     }
     if (board_.led) {
       const auto state = static_cast<TrackerState>(status_->tracker_state.load(std::memory_order_relaxed));
-      const bool level = led_level(led_mode(state, fault), now);
+      const bool output_fault = status_->output_fault.load(std::memory_order_relaxed);
+      const bool level = led_level(led_mode(state, fault || output_fault), now);
       if (!led_known || level != led_on) {
         board_.led->set(level);
         led_on = level;

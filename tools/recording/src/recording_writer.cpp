@@ -130,6 +130,7 @@ bool RecordingWriter::drain(std::string& error) {
     done += static_cast<std::size_t>(n);
   }
   used_ = 0;
+  rows_in_file_ = rows_;  // the buffer holds whole rows only (append)
   return true;
 }
 

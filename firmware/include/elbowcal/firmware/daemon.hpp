@@ -54,6 +54,7 @@ struct SharedStatus {
   std::atomic<uint8_t> tracker_state{static_cast<uint8_t>(TrackerState::zeroing)};
   std::atomic<bool> sensor_fault{false};          ///< a driver is in fault (acquisition thread)
   std::atomic<bool> stream_stalled{false};        ///< no pair for 0.5 s (tick thread)
+  std::atomic<bool> output_fault{false};          ///< the raw log failed to write (writer thread): LED fault
   std::atomic<bool> rezero_requested{false};      ///< set by control, consumed by the tick
   std::atomic<uint64_t> ticks{0};                 ///< timer expirations handled
   std::atomic<uint64_t> missed_ticks{0};          ///< expirations beyond the first per wait()
@@ -165,11 +166,15 @@ class OutputWriter {
   const LatencyHistogram& latency() const { return latency_; }
   uint64_t rows() const { return rows_; }
   uint64_t udp_errors() const { return udp_errors_; }
+  /// Raw-log rows that reached the file (the rest of rows() was buffered or lost to a write failure).
+  uint64_t raw_log_rows_in_file() const { return raw_log_.rows_in_file(); }
   /// The raw log actually opened (an automatic name may have moved on to a free suffix).
   const std::string& raw_log_path() const { return options_.raw_log_path; }
 
  private:
   void write_record(const TickRecord& record);
+  void raw_log_failed(const std::string& err);
+  void report_udp_errors(int err);
   void flush_if_due(bool force);
 
   OutRing& ring_;
@@ -187,6 +192,8 @@ class OutputWriter {
   int64_t next_flush_ns_ = 0;
   int64_t next_sync_ns_ = 0;
   std::string error_;                          ///< first output error (sticky)
+  int64_t next_udp_report_ns_ = 0;             ///< UDP send errors are reported at most every 10 s
+  uint64_t udp_errors_reported_ = 0;           ///< udp_errors_ at the last report
 };
 
 // ------------------------------------------------------------------------------------------------

@@ -60,6 +60,9 @@ class RecordingWriter {
 
   bool is_open() const { return fd_ >= 0; }
   uint64_t rows_written() const { return rows_; }
+  /// Rows handed to the file by a successful write(2) (rows_written() less those still buffered or
+  /// lost to a write failure).
+  uint64_t rows_in_file() const { return rows_in_file_; }
   const std::string& path() const { return path_; }
 
  private:
@@ -74,6 +77,7 @@ class RecordingWriter {
   std::vector<char> buffer_;   ///< fixed capacity, allocated by open()
   std::size_t used_ = 0;       ///< bytes in buffer_
   uint64_t rows_ = 0;
+  uint64_t rows_in_file_ = 0;  ///< rows_ at the last complete drain
   std::string sticky_error_;   ///< first failure; empty while healthy
 };
 
