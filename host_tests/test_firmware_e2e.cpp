@@ -391,13 +391,14 @@ TEST(FirmwareE2E, AutomaticLogNamesNeverCollide) {
   const auto into_second = now - std::chrono::duration_cast<std::chrono::seconds>(now);
   std::this_thread::sleep_for(std::chrono::milliseconds(1050) - into_second);
   std::vector<pid_t> pids;
+  const std::string outs[3] = {dir / "o0", dir / "o1", dir / "o2"};
+  const std::string errs[3] = {dir / "e0", dir / "e1", dir / "e2"};
   for (int k = 0; k < 3; ++k) {
-    pids.push_back(spawn({kElbowd, "--simulate", "--duration", "1", "--config", dir / "logs.toml"},
-                         dir / ("o" + std::to_string(k)), dir / ("e" + std::to_string(k))));
+    pids.push_back(spawn({kElbowd, "--simulate", "--duration", "1", "--config", dir / "logs.toml"}, outs[k], errs[k]));
   }
   for (int k = 0; k < 3; ++k) {
     const int status = wait_for(pids[k], 60.0 * test::slowdown());
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(dir / ("e" + std::to_string(k)));
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_file(errs[k]);
   }
   int logs = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir.path)) {
@@ -419,7 +420,10 @@ TEST(FirmwareE2E, ARawLogWriteFailureIsReportedWhenItHappens) {
   cmd += test::shell_quote(log);
   EXPECT_EQ(run({"/bin/sh", "-c", cmd}, dir / "o", dir / "e"), 1) << read_file(dir / "e");
   const std::string err = read_file(dir / "e");
-  const auto said = err.find("elbowd: raw log: " + log + ": write failed after");
+  std::string expected = "elbowd: raw log: ";  // appended (GCC 12 -O3: false -Wrestrict on "x" + string)
+  expected += log;
+  expected += ": write failed after";
+  const auto said = err.find(expected);
   ASSERT_NE(said, std::string::npos) << err;
   EXPECT_NE(err.find("the rest of this run is not logged", said), std::string::npos) << err;
   // Said when it happened: before the end-of-run summary.
