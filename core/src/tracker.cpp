@@ -377,7 +377,7 @@ void BasicElbowTracker<kWindow>::apply_heading_to_zero_pose(double t_s, const Re
       state_.zero_heading_sin_sum += weight * sin_w;
     }
     if (state_.zero_heading_cos_sum != 0.0 || state_.zero_heading_sin_sum != 0.0) {
-      zero_delta_rad = std::atan2(state_.zero_heading_sin_sum, state_.zero_heading_cos_sum);
+      zero_delta_rad = portable_atan2(state_.zero_heading_sin_sum, state_.zero_heading_cos_sum);
     }
   }
   state_.zero_upper_from_fore =

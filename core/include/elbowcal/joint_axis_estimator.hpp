@@ -23,6 +23,7 @@
 #include "elbowcal/axis_kernels.hpp"
 #include "elbowcal/axis_math.hpp"
 #include "elbowcal/axis_step_policy.hpp"
+#include "elbowcal/portable_math.hpp"
 #include "elbowcal/axis_window.hpp"
 #include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
@@ -141,12 +142,12 @@ class JointAxisEstimator {
   /// heading_time_constant_s) [rad], in (-pi, pi]. 0 in fixed mode.
   double heading_offset_rad() const {
     const Eigen::Vector2d& h = policy_.state().heading_output;
-    return std::atan2(h[1], h[0]);
+    return portable_atan2(h[1], h[0]);
   }
   /// The window estimate of delta behind heading_offset_rad() [rad].
   double heading_window_rad() const {
     const Eigen::Vector2d& h = policy_.state().heading;
-    return std::atan2(h[1], h[0]);
+    return portable_atan2(h[1], h[0]);
   }
   /// delta was observable at the last step (information above min_heading_information_rad_s).
   bool heading_observable() const { return policy_.information().heading_observable; }

@@ -17,9 +17,10 @@
 // libm calls that remain in core/, and why the targets still agree:
 // - std::sqrt everywhere (norms, the filters' normalisation, Cholesky, formal std): correctly rounded
 //   by IEEE 754, so bit-identical on every target.
-// - std::atan2 on the tick path: the tracker's circular mean of the heading (tracker.cpp) and
-//   AxisEstimator::heading_offset_rad / heading_window_rad (joint_axis_estimator.hpp), read every
-//   tick while the heading is estimated; also axis_angle_rad (joint_axis_estimator.cpp).
+// - std::atan2 only in axis_angle_rad (joint_axis_estimator.cpp, reports). The tracker's circular mean
+//   of the heading and AxisEstimator::heading_offset_rad / heading_window_rad use portable_atan2:
+//   std::atan2 gave other last bits on armhf (glibc's non-FMA build) than on x86-64 and aarch64, and
+//   the armhf golden differed from second 15 of seed 1 on.
 // - std::cos / std::sin of the start heading in AxisStepPolicy::start_from (axis_step_policy.hpp;
 //   the tracker passes 0, whose cos 1 and sin 0 every libm returns exactly) and in
 //   AxisEstimator::evaluate (tools and tests, not the tick).
