@@ -286,7 +286,8 @@ AxisFit BasicElbowTracker<kWindow>::axis_fit() const {
   fit.pronation_axis_fore = estimator.pronation_axis();
   if (estimator.params().heading_mode == AxisHeadingMode::estimated) {
     fit.heading_offset_rad = estimator.heading_offset_rad();
-    fit.heading_window_rad = estimator.heading_window_rad();
+    // Only auto's start phase compares it (the corroboration): no atan2 on the other ticks.
+    if (heading_.in_start_phase()) fit.heading_window_rad = estimator.heading_window_rad();
     fit.heading_rating = estimator.heading_rating();
   }
   return fit;
