@@ -20,6 +20,7 @@
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
+#include "elbowcal/recording/rom_report.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace {
@@ -353,6 +354,7 @@ class Replay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  RangeOfMotion rom_;                   ///< over every output row (docs/replay.md, "Range of motion")
   std::vector<InputWarning> warnings_;  ///< the truncated last line, then the input checks' findings
 };
 
@@ -464,6 +466,7 @@ bool Replay::process(RecordingRow row) {
     record.tracker.hold = HoldReason::bad_sample;
     fit_.add_hold(HoldReason::bad_sample);
   }
+  rom_.add(record.tracker, 1.0 / sample_rate_hz_);
   return writer_->write(record);
 }
 
@@ -774,6 +777,7 @@ void Replay::print_summary() const {
     report("angles, tracking rows: ", tracking_accuracy_);
     report("angles, onset+10 s on: ", settled_accuracy_);
   }
+  for (const std::string& text : recording::rom_text_lines(rom_.summary(), "  ")) line(text);
 }
 
 std::string Replay::summary_json() const {
@@ -895,6 +899,7 @@ std::string Replay::summary_json() const {
   } else {
     j.raw("truth_angles", "null");
   }
+  j.raw("rom", recording::rom_json(rom_.summary()));
   return j.done();
 }
 

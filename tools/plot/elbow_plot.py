@@ -30,7 +30,7 @@ except ImportError:  # pragma: no cover - the message is the point
 ONSET_GYRO_RAD_S = 0.2
 # A flexion repetition is a peak of the flexion angle with at least this prominence (the peak's height
 # above the higher of the two lowest points between it and the nearest higher sample on either side,
-# or the edge of its run of rows with angles).
+# or the edge of its run of rows with angles): a rise of this much, then a fall of this much.
 REPETITION_PROMINENCE_DEG = 20.0
 
 OUTPUT_REQUIRED = ["t", "flexion_deg", "pronation_deg", "axis1_x", "axis1_y", "axis1_z",
@@ -151,13 +151,28 @@ def peak_prominences(x):
 
 
 def count_repetitions(flexion_deg, prominence_deg=REPETITION_PROMINENCE_DEG):
-    """Flexion repetitions: peaks with at least prominence_deg, counted in each run of rows with an
-    angle separately (NaN = no angle; a gap ends a run). Returns (count, indices of the peaks)."""
+    """Flexion repetitions: a rise of at least prominence_deg from the lowest point since the last
+    repetition, then a fall of at least prominence_deg before a higher sample (the peaks of that
+    prominence; equal peaks without such a dip between them count once). Each run of rows with an
+    angle is counted separately (NaN = no angle; a gap ends a run). The same rule as the C++
+    RangeOfMotion (core/include/elbowcal/range_of_motion.hpp). Returns (count, indices of the peaks)."""
     flexion_deg = np.asarray(flexion_deg, dtype=float)
     found = []
     for start, stop in runs(~np.isnan(flexion_deg)):
-        peaks, proms = peak_prominences(flexion_deg[start:stop])
-        found.extend(int(start + p) for p, q in zip(peaks, proms) if q >= prominence_deg)
+        low = flexion_deg[start]
+        high = None  # the pending peak once the rise was seen
+        high_at = start
+        for i in range(start + 1, stop):
+            v = flexion_deg[i]
+            if high is None:
+                low = min(low, v)
+                if v - low >= prominence_deg:
+                    high, high_at = v, i
+            elif v > high:
+                high, high_at = v, i
+            elif high - v >= prominence_deg:
+                found.append(int(high_at))
+                high, low = None, v
     return len(found), found
 
 

@@ -61,6 +61,22 @@ class Repetitions(unittest.TestCase):
         self.assertTrue(all(not (250 <= p < 450) for p in peaks))
         self.assertEqual(count, 5)
 
+    def test_equals_the_peaks_of_the_prominence(self):
+        # Without exact ties the rise-and-fall rule gives exactly the peaks of that prominence.
+        rng = np.random.default_rng(11)
+        total = 0
+        for _ in range(200):
+            x = np.cumsum(rng.normal(0, 5, rng.integers(3, 300)))
+            _, proms = ep.peak_prominences(x)
+            expected = int(np.count_nonzero(proms >= 20.0))
+            self.assertEqual(ep.count_repetitions(x, 20.0)[0], expected)
+            total += expected
+        self.assertGreater(total, 100)
+
+    def test_equal_peaks_without_a_deep_dip_count_once(self):
+        self.assertEqual(ep.count_repetitions([20, 50, 40, 50, 20, 10])[0], 1)
+        self.assertEqual(ep.count_repetitions([20, 50, 25, 50, 20, 10])[0], 2)
+
     def test_all_nan(self):
         self.assertEqual(ep.count_repetitions([np.nan] * 10), (0, []))
 

@@ -134,6 +134,30 @@ class ElbowPlotCli(unittest.TestCase):
         self.assertIn("quality", r.stderr)
         self.assertFalse(os.path.exists(fig))
 
+    def test_replay_summary_rom_equals_elbow_plot(self):
+        # elbow-replay's "rom" (C++ RangeOfMotion) and elbow-plot's rom_stats on the printed CSV: one
+        # definition. Percentiles to the C++ histogram's half bin (0.005 deg) plus the CSV's rounding.
+        import importlib.util
+        import json
+        spec = importlib.util.spec_from_file_location("elbow_plot", ARGS.plot)
+        ep = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(ep)
+        with open(self.summary) as f:
+            rom = json.load(f)["rom"]
+        out, _ = ep.read_csv(self.out, ep.OUTPUT_REQUIRED, ep.OUTPUT_NUMERIC)
+        py = ep.rom_stats(out["t"], out["flexion_deg"], out["pronation_deg"], out["state"])
+        self.assertGreater(rom["flexion_rows"], 500)
+        self.assertGreater(rom["flexion_repetitions"], 2)
+        for key, value in rom.items():
+            with self.subTest(key=key):
+                self.assertIn(key, py)
+                if key.endswith("_rows") or key == "flexion_repetitions":
+                    self.assertEqual(value, py[key])
+                elif key.endswith("_s"):
+                    self.assertAlmostEqual(value, py[key], delta=1e-6)
+                else:
+                    self.assertAlmostEqual(value, py[key], delta=0.0051 if "_p" in key else 1e-4)
+
     def test_unreadable_file_fails_naming_it(self):
         missing = self.path("nonexistent.csv")
         r = self.plot(missing, "-o", self.path("never2.png"))
