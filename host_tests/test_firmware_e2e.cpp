@@ -147,7 +147,7 @@ int default_decimals(const std::string& column) {
 
 // Replays the raw log through the core in this process (as elbow-replay does) and formats the output
 // at full precision.
-std::string replay_in_process(const std::string& raw_path, ArmSide side) {
+std::string replay_in_process(const std::string& raw_path, ArmSide side, bool honour_rezero = true) {
   std::string error;
   auto reader = recording::RecordingReader::open(raw_path, error);
   EXPECT_TRUE(reader) << error;
@@ -162,6 +162,7 @@ std::string replay_in_process(const std::string& raw_path, ArmSide side) {
   recording::RecordingRow row;
   while (reader->next(row) == recording::ReadStatus::row) {
     EXPECT_TRUE(row.sample_finite) << "line " << row.line;
+    if (row.rezero && honour_rezero) tracker.request_rezero();
     const recording::OutputRecord rec = recording::make_output_record(tracker.tick(row.sample));
     writer.write(rec);
   }
@@ -335,6 +336,62 @@ TEST(FirmwareE2E, Sigusr1ReZeroes) {
   const std::string err = read_file(dir / "err.txt");
   EXPECT_NE(err.find("SIGUSR1: re-zero requested"), std::string::npos) << err;
   EXPECT_NE(err.find("re-zeros 1"), std::string::npos) << err;
+}
+
+// A re-zero (SIGUSR1, the button, POST /rezero) is in the raw log's rezero column, so a replay
+// reproduces the run past it. The still pose after the start is where a re-zero shows: the request
+// comes while the simulated arm rests (3 s), after the first zero; the new zero is then taken from
+// the rest after the request, so ignoring the marker gives other angles.
+TEST(FirmwareE2E, AReZeroIsInTheRawLogAndTheReplayReproducesIt) {
+  ASSERT_TRUE(exists(kElbowd)) << kElbowd;
+  TempDir dir;
+  const std::string raw = dir / "raw.csv";
+  const std::string live = dir / "live.csv";
+  const pid_t pid = spawn({kElbowd, "--simulate", "--duration", "12", "--speed", "1", "--full-precision", "--raw-log",
+                           raw, "--no-realtime"},
+                          live, dir / "err.txt");
+  ASSERT_GT(pid, 0);
+  // The first zero needs 0.5 s of rest; the rest lasts 3 s of simulated (here: real) time.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1300));
+  ::kill(pid, SIGUSR1);
+  const int status = wait_for(pid, 60);
+  ASSERT_TRUE(status >= 0 && WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << read_file(dir / "err.txt");
+  const std::string err = read_file(dir / "err.txt");
+  ASSERT_NE(err.find("elbowd: re-zero applied at t = "), std::string::npos) << err;
+
+  // Exactly one raw-log row carries the marker.
+  std::string error;
+  auto reader = recording::RecordingReader::open(raw, error);
+  ASSERT_TRUE(reader) << error;
+  recording::RecordingRow row;
+  int marked = 0;
+  double marked_t_s = 0.0;
+  while (reader->next(row) == recording::ReadStatus::row) {
+    if (row.rezero) {
+      ++marked;
+      marked_t_s = row.sample.t_s;
+    }
+  }
+  ASSERT_TRUE(reader->layout().has_rezero);
+  ASSERT_EQ(marked, 1);
+
+  const std::vector<std::string> live_lines = lines_of(read_file(live));
+  const std::vector<std::string> mine = lines_of(replay_in_process(raw, ArmSide::right));
+  ASSERT_EQ(mine.size(), live_lines.size());
+  for (std::size_t i = 0; i < mine.size(); ++i) ASSERT_EQ(mine[i], live_lines[i]) << "row " << i;
+  if (marked_t_s < 2.4) {  // the request fell in the rest: the new zero changes the angles
+    EXPECT_NE(lines_of(replay_in_process(raw, ArmSide::right, false)), live_lines)
+        << "the re-zero at t = " << marked_t_s << " s had no effect";
+  }
+  if (exists(kReplay)) {
+    const std::string replayed = dir / "replayed.csv";
+    ASSERT_EQ(run({kReplay, raw, "-o", replayed}, dir / "replay.out", dir / "replay.err"), 0)
+        << read_file(dir / "replay.err");
+    expect_replay_matches(live_lines, lines_of(read_file(replayed)), "re-zero");
+    EXPECT_NE(read_file(dir / "replay.err").find("re-zeros:         1"), std::string::npos)
+        << read_file(dir / "replay.err");
+  }
 }
 
 TEST(FirmwareE2E, RawLogNeverOverwrites) {

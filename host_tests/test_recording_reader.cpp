@@ -280,6 +280,25 @@ TEST(RecordingReader, MagnetometerLayout) {
   EXPECT_EQ(bad.skipped, 1u);
 }
 
+TEST(RecordingReader, RezeroColumnMarksTheRowsOfAReZero) {
+  const std::string text = kHeader + ",rezero\n" + "0,1,2,3,4,5,6,7,8,9,10,11,12,0\n" +
+                           "0.01,1,2,3,4,5,6,7,8,9,10,11,12,1\n" + "0.02,1,2,3,4,5,6,7,8,9,10,11,12,\n";
+  const ReadResult r = read_all(text);
+  ASSERT_EQ(r.status, ReadStatus::end) << r.error;
+  EXPECT_TRUE(r.layout.has_rezero);
+  ASSERT_EQ(r.rows.size(), 3u);
+  EXPECT_FALSE(r.rows[0].rezero);
+  EXPECT_TRUE(r.rows[1].rezero);
+  EXPECT_FALSE(r.rows[2].rezero);  // empty: no re-zero
+  EXPECT_TRUE(r.rows[1].sample_finite);
+  EXPECT_FALSE(read_all(kHeader + "\n" + simple_rows(1)).layout.has_rezero);
+  for (const char* bad : {"2", "0.5", "nan", "-1"}) {
+    const ReadResult b = read_all(kHeader + ",rezero\n" + "0,1,2,3,4,5,6,7,8,9,10,11,12," + bad + "\n");
+    EXPECT_EQ(b.status, ReadStatus::error) << bad;
+    EXPECT_NE(b.error.find("x.csv:2:14 (rezero): rezero must be 0 or 1"), std::string::npos) << b.error;
+  }
+}
+
 struct BadCase {
   const char* what;
   std::string text;

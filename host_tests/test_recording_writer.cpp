@@ -197,6 +197,32 @@ TEST_F(RecordingWriterTest, HeaderFollowsColumnGroupsAndComments) {
   EXPECT_EQ(h.find("mag1"), std::string::npos);
   EXPECT_EQ(h.find("true"), std::string::npos);
 
+  // The rezero column (elbowd's raw log): 1 on the row of a re-zero, and it reads back.
+  RecordingColumns with_rezero;
+  with_rezero.rezero = true;
+  EXPECT_EQ(recording_header(with_rezero).substr(recording_header(with_rezero).size() - 7), ",rezero");
+  {
+    const std::string pr = path("rezero.csv");
+    RecordingWriter wr;
+    ASSERT_TRUE(wr.open(pr, with_rezero, error)) << error;
+    s.t_s = 0.0;
+    ASSERT_TRUE(wr.write(s, std::nullopt, error, false)) << error;
+    s.t_s = 0.01;
+    ASSERT_TRUE(wr.write(s, std::nullopt, error, true)) << error;
+    ASSERT_TRUE(wr.close(error));
+    const std::vector<std::string> rl = lines_of(slurp(pr));
+    ASSERT_EQ(rl.size(), 3u);
+    EXPECT_EQ(rl[1], "0,0,0,0,0,0,0,0,0,0,0,0,0,0");
+    EXPECT_EQ(rl[2], "0.01,0,0,0,0,0,0,0,0,0,0,0,0,1");
+    auto reader = RecordingReader::open(pr, error);
+    ASSERT_TRUE(reader) << error;
+    RecordingRow row;
+    ASSERT_EQ(reader->next(row), ReadStatus::row);
+    EXPECT_FALSE(row.rezero);
+    ASSERT_EQ(reader->next(row), ReadStatus::row);
+    EXPECT_TRUE(row.rezero);
+  }
+
   RecordingColumns bad;
   bad.comments = {"two\nlines"};
   EXPECT_FALSE(w.open(path("bad.csv"), bad, error));

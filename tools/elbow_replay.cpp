@@ -354,6 +354,7 @@ class Replay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  uint64_t rezeros_ = 0;                ///< rows with rezero = 1 (re-zeros replayed)
   RangeOfMotion rom_;                   ///< over every output row (docs/replay.md, "Range of motion")
   std::vector<InputWarning> warnings_;  ///< the truncated last line, then the input checks' findings
 };
@@ -404,6 +405,13 @@ bool Replay::process(RecordingRow row) {
     if (!have_t_) first_t_s_ = row.sample.t_s;
     have_t_ = true;
     last_t_s_ = row.sample.t_s;
+  }
+  if (row.rezero) {
+    // The device's re-zero request, before the tick it preceded there (elbowd's raw log).
+    tracker_->request_rezero();
+    ++rezeros_;
+    if (!opt_.quiet) std::fprintf(stderr, "elbow-replay: re-zero at t = %.3f s (line %llu)\n", row.sample.t_s,
+                                  static_cast<unsigned long long>(row.line));
   }
   if (row.sample_finite) {
     const TrackerOutput out = tracker_->tick(row.sample);
@@ -679,6 +687,7 @@ void Replay::print_summary() const {
             "pose to zero on with --zero-at SECONDS";
   }
   line(zero);
+  if (rezeros_) line("  re-zeros:         " + std::to_string(rezeros_) + " (from the recording's rezero column)");
   line("  motion onset:     " + (s.motion_started ? "t = " + fmt("%.3f", s.motion_onset_t_s) + " s" : "none"));
   std::string conv = "  axes converged:   ";
   if (s.converged) {
@@ -820,6 +829,7 @@ std::string Replay::summary_json() const {
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
   j.boolean("zero_pose_joint_still", s.zero_pose_joint_still);
+  j.integer("rezeros", rezeros_);
   j.boolean("motion_started", s.motion_started);
   j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
   j.boolean("converged", s.converged);

@@ -17,6 +17,7 @@
 #include <ctime>
 
 #include "elbowcal/firmware/controls.hpp"
+#include "elbowcal/recording/rom_report.hpp"
 #include "elbowcal/hal/clock.hpp"
 
 namespace elbowcal::firmware {
@@ -210,7 +211,7 @@ void TickProcessor::on_timer(int64_t first_tick_ns, int64_t period_ns, uint64_t 
 
 OutputWriter::OutputWriter(OutRing& ring, const OutputOptions& options, const hal::MonotonicClock& clock,
                            SharedStatus& status)
-    : ring_(ring), options_(options), clock_(clock), status_(status) {}
+    : ring_(ring), options_(options), clock_(clock), status_(status), rom_(std::make_unique<RangeOfMotion>()) {}
 
 OutputWriter::~OutputWriter() {
   if (udp_fd_ >= 0) ::close(udp_fd_);
@@ -251,6 +252,7 @@ bool OutputWriter::open(std::string& error) {
     columns.mag_upper = options_.raw_log_mag_upper;
     columns.mag_fore = options_.raw_log_mag_fore;
     columns.comments = options_.raw_log_comments;
+    columns.rezero = true;  // a replay re-zeroes where the device did
     // O_EXCL decides: an automatic name taken meanwhile by another instance moves on to a free suffix.
     const std::string first = options_.raw_log_path;
     const std::string stem = first.size() > 4 && first.compare(first.size() - 4, 4, ".csv") == 0
@@ -273,6 +275,12 @@ bool OutputWriter::open(std::string& error) {
 
 void OutputWriter::write_record(const TickRecord& record) {
   const recording::OutputRecord out = recording::make_output_record(record.output);
+  rom_->add(record.output, kTickStep_s);
+  if (record.rezeroed) {
+    // Said here, not by the tick (no I/O there): the sample time the re-zero took effect at.
+    std::fprintf(stderr, "elbowd: re-zero applied at t = %.3f s (the tracker zeroes on the next still pose)\n",
+                 record.input.t_s);
+  }
   if (stdout_writer_) stdout_writer_->write(out);
   if (udp_formatter_) {
     const std::string_view line = udp_formatter_->format(out);
@@ -287,7 +295,7 @@ void OutputWriter::write_record(const TickRecord& record) {
   }
   if (raw_log_.is_open()) {
     std::string err;
-    if (!raw_log_.write(record.input, std::nullopt, err)) raw_log_failed(err);
+    if (!raw_log_.write(record.input, std::nullopt, err, record.rezeroed)) raw_log_failed(err);
   }
   ++rows_;
 }
@@ -441,6 +449,9 @@ void Daemon::print_summary(const OutputWriter& writer, const TickProcessor& proc
                  static_cast<unsigned long long>(c.watchdog_rearms), static_cast<unsigned long long>(c.config_repairs),
                  static_cast<unsigned long long>(c.saturated_samples), c.bus_errors ? "; last error: " : "",
                  c.bus_errors ? h->imu->last_error() : "");
+  }
+  for (const std::string& line : recording::rom_text_lines(writer.range_of_motion(), "elbowd: ")) {
+    std::fprintf(stderr, "%s\n", line.c_str());
   }
   if (!writer.raw_log_path().empty()) {
     std::fprintf(stderr, "elbowd: raw log %s: %llu rows written to it (of %llu output rows)\n",

@@ -23,6 +23,7 @@ constexpr std::array<const char*, RecordingReader::kSlotCount> kSlotNames = {
     "flexion_true_deg", "pronation_true_deg",                                    // 19, 20
     "flexion_axis_true_x", "flexion_axis_true_y", "flexion_axis_true_z",         // 21..23
     "pronation_axis_true_x", "pronation_axis_true_y", "pronation_axis_true_z",  // 24..26
+    "rezero",                                                                    // 27
 };
 constexpr std::size_t kSlotT = 0;
 constexpr std::size_t kSlotGyr1 = 1;
@@ -35,6 +36,7 @@ constexpr std::size_t kSlotFlexionTrue = 19;
 constexpr std::size_t kSlotPronationTrue = 20;
 constexpr std::size_t kSlotFlexionAxisTrue = 21;
 constexpr std::size_t kSlotPronationAxisTrue = 24;
+constexpr std::size_t kSlotRezero = 27;
 constexpr std::size_t kRequiredSlots = 13;  // t and the 12 gyr/acc fields
 // Slots whose nan/inf makes the row a skipped sample (sensor data and time); truth slots only
 // make that row's truth absent.
@@ -374,6 +376,7 @@ ReadStatus RecordingReader::parse_header(std::string_view content) {
   }
   layout_.has_flexion_true = slot_column_[kSlotFlexionTrue] >= 0;
   layout_.has_pronation_true = slot_column_[kSlotPronationTrue] >= 0;
+  layout_.has_rezero = slot_column_[kSlotRezero] >= 0;
   state_ = State::rows;
   return ReadStatus::row;
 }
@@ -429,6 +432,8 @@ ReadStatus RecordingReader::parse_row(std::string_view content, RecordingRow& ro
         return fail_row(where(c) + ": not a number: " + quote_field(text));
       } else if (ns == NumberStatus::out_of_range) {
         return fail(where(c) + ": number out of range: " + quote_field(text));
+      } else if (slot == kSlotRezero && v != 0.0 && v != 1.0) {
+        return fail(where(c) + ": rezero must be 0 or 1, not " + quote_field(text));
       } else {
         value[slot] = v;
         finite[slot] = std::isfinite(v);
@@ -496,6 +501,7 @@ ReadStatus RecordingReader::parse_row(std::string_view content, RecordingRow& ro
   if (row.has_flexion_axis_true) row.flexion_axis_true_upper = vec(kSlotFlexionAxisTrue);
   row.has_pronation_axis_true = axis_ok(kSlotPronationAxisTrue);
   if (row.has_pronation_axis_true) row.pronation_axis_true_fore = vec(kSlotPronationAxisTrue);
+  row.rezero = value[kSlotRezero] == 1.0;
 
   ++rows_;
   if (!row.sample_finite) {

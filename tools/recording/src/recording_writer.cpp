@@ -42,6 +42,7 @@ std::string recording_header(const RecordingColumns& c) {
     h += ",flexion_axis_true_x,flexion_axis_true_y,flexion_axis_true_z";
     h += ",pronation_axis_true_x,pronation_axis_true_y,pronation_axis_true_z";
   }
+  if (c.rezero) h += ",rezero";
   return h;
 }
 
@@ -134,7 +135,8 @@ bool RecordingWriter::drain(std::string& error) {
   return true;
 }
 
-bool RecordingWriter::write(const PairedSample& s, const std::optional<TruthAngles>& truth, std::string& error) {
+bool RecordingWriter::write(const PairedSample& s, const std::optional<TruthAngles>& truth, std::string& error,
+                            bool rezero) {
   if (!sticky_error_.empty()) return fail(sticky_error_, error);
   if (!is_open()) {
     error = "recording writer is not open";
@@ -169,6 +171,10 @@ bool RecordingWriter::write(const PairedSample& s, const std::optional<TruthAngl
   if (columns_.truth_axes) {
     p = put_vec(p, end, columns_.flexion_axis_true);
     p = put_vec(p, end, columns_.pronation_axis_true);
+  }
+  if (columns_.rezero) {
+    *p++ = ',';
+    *p++ = rezero ? '1' : '0';
   }
   *p++ = '\n';
   if (!append(row, static_cast<std::size_t>(p - row), error)) return false;

@@ -26,6 +26,7 @@
 #include "elbowcal/firmware/spsc_ring.hpp"
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/recording_writer.hpp"
+#include "elbowcal/range_of_motion.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace elbowcal::firmware {
@@ -164,6 +165,8 @@ class OutputWriter {
   bool finish(std::string& error);
 
   const LatencyHistogram& latency() const { return latency_; }
+  /// The range of motion over every output row so far (writer thread; read it after run()).
+  RangeOfMotionSummary range_of_motion() const { return rom_->summary(); }
   uint64_t rows() const { return rows_; }
   uint64_t udp_errors() const { return udp_errors_; }
   /// Raw-log rows that reached the file (the rest of rows() was buffered or lost to a write failure).
@@ -187,6 +190,7 @@ class OutputWriter {
   int udp_fd_ = -1;
   std::array<unsigned char, 16> udp_addr_{};  ///< sockaddr_in
   LatencyHistogram latency_;
+  std::unique_ptr<RangeOfMotion> rom_;         ///< allocated once at construction (288 KB of histogram)
   uint64_t rows_ = 0;
   uint64_t udp_errors_ = 0;
   int64_t next_flush_ns_ = 0;

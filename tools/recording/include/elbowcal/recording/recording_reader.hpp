@@ -84,6 +84,7 @@ struct RecordingLayout {
   bool has_pronation_true = false;       ///< pronation_true_deg present
   bool has_flexion_axis_true = false;    ///< flexion_axis_true_x/y/z present (IMU1 frame)
   bool has_pronation_axis_true = false;  ///< pronation_axis_true_x/y/z present (IMU2 frame)
+  bool has_rezero = false;               ///< rezero present (elbowd's raw log)
   std::size_t column_count = 0;          ///< fields per row, as in the header
   uint64_t header_line = 0;              ///< 1-based line number of the header
 };
@@ -102,6 +103,8 @@ struct RecordingRow {
   Vec3 flexion_axis_true_upper = Vec3::UnitX();   ///< true flexion axis, IMU1 frame (as given)
   bool has_pronation_axis_true = false; ///< truth axis present, finite and non-zero on this row
   Vec3 pronation_axis_true_fore = Vec3::UnitX();  ///< true pronation axis, IMU2 frame (as given)
+  /// rezero was 1: a re-zero was requested just before this row's tick (replay it before the tick).
+  bool rezero = false;
 };
 
 enum class ReadStatus : uint8_t {
@@ -149,8 +152,9 @@ class RecordingReader {
   const std::vector<std::string>& header_comments() const { return header_comments_; }
   static constexpr std::size_t kMaxHeaderComments = 32;
 
-  /// Number of known column slots (t, 12 required IMU fields, 6 mag, 2 truth angles, 6 truth axes).
-  static constexpr std::size_t kSlotCount = 27;
+  /// Number of known column slots (t, 12 required IMU fields, 6 mag, 2 truth angles, 6 truth axes,
+  /// rezero).
+  static constexpr std::size_t kSlotCount = 28;
 
  private:
   enum class State : uint8_t { need_header, rows, done, failed };

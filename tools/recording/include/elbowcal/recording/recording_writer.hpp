@@ -24,6 +24,7 @@ struct RecordingColumns {
   bool truth_axes = false;         ///< flexion_axis_true_x/y/z, pronation_axis_true_x/y/z (constant)
   Vec3 flexion_axis_true = Vec3::UnitZ();    ///< unit flexion axis in IMU1's frame
   Vec3 pronation_axis_true = Vec3::UnitY();  ///< unit pronation axis in IMU2's frame (proximal)
+  bool rezero = false;             ///< rezero: 1 on a row whose tick followed a re-zero request
   std::vector<std::string> comments;  ///< each written as "# <line>" before the header; no newlines
 };
 
@@ -48,8 +49,10 @@ class RecordingWriter {
   bool open(const std::string& path, const RecordingColumns& columns, std::string& error);
 
   /// Writes one row. Fails when a column group in the header has no data in `sample`/`truth`, or when
-  /// the output fails (the message names the path and the row).
-  bool write(const PairedSample& sample, const std::optional<TruthAngles>& truth, std::string& error);
+  /// the output fails (the message names the path and the row). `rezero` goes to the rezero column
+  /// (ignored without it).
+  bool write(const PairedSample& sample, const std::optional<TruthAngles>& truth, std::string& error,
+             bool rezero = false);
 
   /// Hands every buffered row to the kernel. Call at least once per second for a live log.
   bool flush(std::string& error);
