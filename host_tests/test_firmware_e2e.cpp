@@ -490,6 +490,29 @@ TEST(FirmwareE2E, ARawLogWriteFailureIsReportedWhenItHappens) {
   EXPECT_NE(err.find("rows written to it (of"), std::string::npos) << err;
 }
 
+// Every datagram to the limited broadcast address fails (EACCES: no SO_BROADCAST). The error is said
+// when it first happens, then at most every 10 s, and the summary counts them all.
+TEST(FirmwareE2E, UdpSendErrorsAreSaidAtOnceRateLimitedAndCounted) {
+  TempDir dir;
+  const int rc = run({kElbowd, "--simulate", "--duration", "20", "--speed", "20", "--stdout", "none", "--no-realtime",
+                      "--udp", "255.255.255.255:9870"},
+                     dir / "o", dir / "e");
+  const std::string err = read_file(dir / "e");
+  EXPECT_EQ(rc, 0) << err;
+  const auto said = err.find("elbowd: udp 255.255.255.255:9870: send failed (");  // EACCES here
+  ASSERT_NE(err.find("); 1 errors so far, reported at most every 10 s", said), std::string::npos) << err;
+  ASSERT_NE(said, std::string::npos) << err;
+  // About 1 s of real time: one report only.
+  EXPECT_EQ(err.find("send failed", err.find('\n', said)), std::string::npos) << err;
+  const auto summary = err.find("elbowd: summary");
+  ASSERT_NE(summary, std::string::npos) << err;
+  EXPECT_LT(said, summary) << err;
+  const std::string count_line = "elbowd: udp 255.255.255.255:9870: 0 datagrams sent, ";
+  const auto counted = err.find(count_line);
+  ASSERT_NE(counted, std::string::npos) << err;
+  EXPECT_GT(std::strtoull(err.c_str() + counted + count_line.size(), nullptr, 10), 1000u) << err;
+}
+
 TEST(FirmwareE2E, CheckMountingReportsARotatedSimulatedMagnetometer) {
   TempDir dir;
   { std::ofstream(dir / "9d.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"; }

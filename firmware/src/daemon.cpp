@@ -450,6 +450,12 @@ void Daemon::print_summary(const OutputWriter& writer, const TickProcessor& proc
                  static_cast<unsigned long long>(c.saturated_samples), c.bus_errors ? "; last error: " : "",
                  c.bus_errors ? h->imu->last_error() : "");
   }
+  if (writer.options().udp_enabled) {
+    std::fprintf(stderr, "elbowd: udp %s:%u: %llu datagrams sent, %llu send errors\n",
+                 writer.options().udp_address.c_str(), static_cast<unsigned>(writer.options().udp_port),
+                 static_cast<unsigned long long>(writer.rows() - writer.udp_errors()),
+                 static_cast<unsigned long long>(writer.udp_errors()));
+  }
   for (const std::string& line : recording::rom_text_lines(writer.range_of_motion(), "elbowd: ")) {
     std::fprintf(stderr, "%s\n", line.c_str());
   }

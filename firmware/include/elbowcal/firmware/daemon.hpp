@@ -173,6 +173,7 @@ class OutputWriter {
   uint64_t raw_log_rows_in_file() const { return raw_log_.rows_in_file(); }
   /// The raw log actually opened (an automatic name may have moved on to a free suffix).
   const std::string& raw_log_path() const { return options_.raw_log_path; }
+  const OutputOptions& options() const { return options_; }
 
  private:
   void write_record(const TickRecord& record);
