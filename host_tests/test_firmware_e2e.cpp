@@ -500,8 +500,8 @@ TEST(FirmwareE2E, UdpSendErrorsAreSaidAtOnceRateLimitedAndCounted) {
   const std::string err = read_file(dir / "e");
   EXPECT_EQ(rc, 0) << err;
   const auto said = err.find("elbowd: udp 255.255.255.255:9870: send failed (");  // EACCES here
-  ASSERT_NE(err.find("); 1 errors so far, reported at most every 10 s", said), std::string::npos) << err;
   ASSERT_NE(said, std::string::npos) << err;
+  ASSERT_NE(err.find("); 1 errors so far, reported at most every 10 s", said), std::string::npos) << err;
   // About 1 s of real time: one report only.
   EXPECT_EQ(err.find("send failed", err.find('\n', said)), std::string::npos) << err;
   const auto summary = err.find("elbowd: summary");
