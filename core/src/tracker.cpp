@@ -101,6 +101,9 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   a.restart_after_steps = scaled(a.restart_after_steps, 100);
   a.restart_after_degenerate_ticks = scaled(a.restart_after_degenerate_ticks, 20);
   a.information_reference_steps = scaled(a.information_reference_steps, 100);
+  // The formal std-devs fall as 1/sqrt(window samples): the gate means the same certainty at any
+  // rate when it is the std-dev the window's seconds of motion would give at 100 Hz.
+  a.converged_std_deg /= std::sqrt(scale);
   return a;
 }
 
