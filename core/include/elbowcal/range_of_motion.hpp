@@ -44,9 +44,8 @@ struct RangeOfMotionSummary {
 };
 
 struct RangeOfMotionParams {
-  /// Prominence a flexion peak needs to count as a repetition [deg], default 20
-  /// (a deliberate bend; well above the few degrees of tremor and soft-tissue
-  /// wobble at a held angle).
+  /// Prominence a flexion peak needs to count as a repetition [deg], default 20 (a deliberate bend; well
+  /// above the few degrees of tremor and soft-tissue wobble at a held angle).
   double repetition_prominence_deg = 20.0;
 };
 
@@ -63,8 +62,7 @@ class AngleDistribution {
   AngleRange range() const;
 
  private:
-  /// The k-th smallest value (0-based): the exact extreme at either end,
-  /// otherwise its bin's centre.
+  /// The k-th smallest value (0-based): the exact extreme at either end, otherwise its bin's centre.
   double order_statistic(uint64_t k) const;
   double percentile(double p) const;
 
@@ -74,8 +72,7 @@ class AngleDistribution {
   double max_deg_ = 0.0;
 };
 
-/// Flexion repetitions: peaks of at least the prominence, per run of rows with
-/// flexion.
+/// Flexion repetitions: peaks of at least the prominence, per run of rows with flexion.
 class RepetitionCounter {
  public:
   explicit RepetitionCounter(double prominence_deg = 20.0) : prominence_deg_(prominence_deg) {}
@@ -95,8 +92,7 @@ class RepetitionCounter {
   uint32_t count_ = 0;
 };
 
-/// A sum of many small steps without the rounding drift of plain addition
-/// (Neumaier).
+/// A sum of many small steps without the rounding drift of plain addition (Neumaier).
 struct CompensatedSum {
   double sum = 0.0;
   double compensation = 0.0;
@@ -122,8 +118,7 @@ class RangeOfMotion {
   CompensatedSum duration_s_;
 };
 
-/// Whether a row prints each angle (the output CSV's rule: an empty cell
-/// otherwise).
+/// Whether a row prints each angle (the output CSV's rule: an empty cell otherwise).
 inline bool has_flexion(const TrackerOutput& out) { return out.angles_valid && out.flexion_observed; }
 inline bool has_pronation(const TrackerOutput& out) { return out.angles_valid && out.pronation_observed; }
 

@@ -10,13 +10,11 @@
 
 namespace elbowcal::recording {
 
-/// The object (without a key):
-/// {"flexion_rows":..,"flexion_min_deg":..,..,"flexion_repetitions":..}.
-/// Figures without rows are null.
+/// The object (without a key): {"flexion_rows":..,"flexion_min_deg":..,..,"flexion_repetitions":..}. Figures
+/// without rows are null.
 std::string rom_json(const RangeOfMotionSummary& rom);
 
-/// Human-readable lines, each starting with `indent`: flexion, pronation,
-/// times, repetitions.
+/// Human-readable lines, each starting with `indent`: flexion, pronation, times, repetitions.
 std::vector<std::string> rom_text_lines(const RangeOfMotionSummary& rom, const char* indent);
 
 }  // namespace elbowcal::recording
