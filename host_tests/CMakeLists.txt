@@ -6,6 +6,9 @@ set(ELBOWCAL_TEST_LIBS elbowcal_core elbowcal_sim elbowcal_recording elbowcal_ha
 if(TARGET elbowcal_broad)
   list(APPEND ELBOWCAL_TEST_LIBS elbowcal_broad)
 endif()
+if(TARGET elbowcal_convert)
+  list(APPEND ELBOWCAL_TEST_LIBS elbowcal_convert)
+endif()
 if(TARGET elbowcal_firmware)
   list(APPEND ELBOWCAL_TEST_LIBS elbowcal_firmware)
 endif()
@@ -50,7 +53,7 @@ if(TARGET test_hal_linux_devices AND DEFINED ELBOWCAL_GPIOD_API)
 endif()
 
 # CLI tests run the built tools: build them with any test target.
-foreach(tool elbow-sim elbow-replay elbow-broad elbowd)
+foreach(tool elbow-sim elbow-replay elbow-convert elbow-broad elbowd)
   if(TARGET ${tool})
     foreach(src IN LISTS ELBOWCAL_TEST_SOURCES)
       get_filename_component(name "${src}" NAME_WE)

@@ -1,6 +1,8 @@
 # Host tools built from the same core as the firmware.
 # recording/: the recording CSV and output CSV formats (reader and writer), used by tools and elbowd.
 elbowcal_library(elbowcal_recording "${CMAKE_CURRENT_SOURCE_DIR}/recording" DEPS elbowcal_core)
+# convert/: readers of vendor and generic files and the pairing/resampling of elbow-convert (docs/convert.md).
+elbowcal_library(elbowcal_convert "${CMAKE_CURRENT_SOURCE_DIR}/convert" DEPS elbowcal_recording elbowcal_core)
 
 function(elbowcal_tool name source)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${source}")
@@ -12,6 +14,7 @@ endfunction()
 
 elbowcal_tool(elbow-replay elbow_replay.cpp elbowcal_recording elbowcal_core)
 elbowcal_tool(elbow-sim elbow_sim.cpp elbowcal_recording elbowcal_sim elbowcal_core)
+elbowcal_tool(elbow-convert elbow_convert.cpp elbowcal_convert elbowcal_recording elbowcal_core)
 
 set(ELBOWCAL_BROAD_CLI "${CMAKE_CURRENT_SOURCE_DIR}/broad/cli/elbow_broad.cpp")
 if(ELBOWCAL_BUILD_HOST_TOOLS AND EXISTS "${ELBOWCAL_BROAD_CLI}")

@@ -21,6 +21,7 @@
 #include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/recording/rom_report.hpp"
+#include "elbowcal/recording/unit_options.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace {
@@ -143,14 +144,6 @@ struct Options {
   InputUnits units;  ///< --gyro-unit, --acc-unit, --time-unit
 };
 
-/// Parses a --*-unit value into `unit` and marks it given; false for an unknown value.
-template <typename Unit>
-bool unit_option(const std::string& value, Unit& unit, bool& given) {
-  if (!parse_unit(value, unit)) return false;
-  given = true;
-  return true;
-}
-
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "elbow-replay: %s\n%s", message.c_str(), kUsage);
   return kExitUsage;
@@ -210,18 +203,10 @@ int parse_args(int argc, char** argv, Options& opt) {
         return usage_error("--zero-at must be a finite time in seconds, not \"" + v + "\"");
       }
       opt.zero_at_t_s = t;
-    } else if (arg == "--gyro-unit") {
-      if (!value(v) || !unit_option(v, opt.units.gyro, opt.units.gyro_given)) {
-        return usage_error(std::string("--gyro-unit must be rad/s or deg/s, not \"") + v + "\"");
-      }
-    } else if (arg == "--acc-unit") {
-      if (!value(v) || !unit_option(v, opt.units.acc, opt.units.acc_given)) {
-        return usage_error(std::string("--acc-unit must be m/s2 or g, not \"") + v + "\"");
-      }
-    } else if (arg == "--time-unit") {
-      if (!value(v) || !unit_option(v, opt.units.time, opt.units.time_given)) {
-        return usage_error(std::string("--time-unit must be s, ms or us, not \"") + v + "\"");
-      }
+    } else if (is_unit_option(arg)) {  // --gyro-unit, --acc-unit, --time-unit (unit_options.hpp)
+      std::string error;
+      const bool has_value = value(v);
+      if (!apply_unit_option(arg, has_value ? &v : nullptr, opt.units, error)) return usage_error(error);
     } else if (arg == "--startup-until-timeout") {
       opt.startup_until_timeout = true;
     } else if (arg == "--summary-json") {
