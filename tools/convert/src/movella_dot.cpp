@@ -100,16 +100,17 @@ bool read_dot(const std::string& path, const DotOptions& options, DotFile& out, 
   const char* const kMag[3] = {"Mag_X", "Mag_Y", "Mag_Z"};
   std::array<std::size_t, 3> acc{}, gyr{}, mag{};
   std::string missing;
-  for (int k = 0; k < 3; ++k) {
-    acc[k] = find_column(names, kAcc[k]);
-    gyr[k] = find_column(names, kGyr[k]);
-    mag[k] = find_column(names, kMag[k]);
-    for (const auto& [index, name] : {std::pair{acc[k], kAcc[k]}, std::pair{gyr[k], kGyr[k]}}) {
-      if (index != kNone) continue;
+  auto need = [&](const char* name) {
+    const std::size_t index = find_column(names, name);
+    if (index == kNone) {
       if (!missing.empty()) missing += ", ";
       missing += name;
     }
-  }
+    return index;
+  };
+  for (int k = 0; k < 3; ++k) acc[k] = need(kAcc[k]);
+  for (int k = 0; k < 3; ++k) gyr[k] = need(kGyr[k]);
+  for (int k = 0; k < 3; ++k) mag[k] = find_column(names, kMag[k]);
   if (!missing.empty()) {
     error = at_line(path, header_line);
     error += "no ";

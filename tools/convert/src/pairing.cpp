@@ -146,22 +146,20 @@ bool pair_series(const ImuSeries& upper_in, const ImuSeries& fore_in, const Pair
     note += " .. ";
     note += fmt("%.6f", out.span_end_s);
     note += " s (upper's clock)";
-    const double cut[4] = {out.span_start_s - u0, u1 - out.span_end_s, out.span_start_s - f0, f1 - out.span_end_s};
-    if (cut[0] > 0 || cut[1] > 0 || cut[2] > 0 || cut[3] > 0) {
-      note += ": left out ";
-      note += upper.file;
-      auto first_last = [&](double first_s, double last_s) {
-        note += " first ";
-        note += fmt("%.3f", first_s);
-        note += " s, last ";
-        note += fmt("%.3f", last_s);
-        note += " s";
-      };
-      first_last(cut[0], cut[1]);
-      note += "; ";
-      note += fore.file;
-      first_last(cut[2], cut[3]);
-    }
+    bool first_file = true;
+    auto left_out = [&](const ImuSeries& s, double first_s, double last_s) {
+      if (first_s <= 0 && last_s <= 0) return;
+      note += first_file ? ": left out " : "; ";
+      first_file = false;
+      note += s.file;
+      note += " first ";
+      note += fmt("%.3f", first_s);
+      note += " s, last ";
+      note += fmt("%.3f", last_s);
+      note += " s";
+    };
+    left_out(upper, out.span_start_s - u0, u1 - out.span_end_s);
+    left_out(fore, out.span_start_s - f0, f1 - out.span_end_s);
     out.notes.push_back(note);
   }
   const bool grid = options.rate_hz > 0.0;
