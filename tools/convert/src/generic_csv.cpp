@@ -85,12 +85,10 @@ bool read_generic(const std::string& path, const std::string& time_column, const
   std::vector<Indices> index(sensors.size());
   std::size_t needed = time_col;
   for (std::size_t s = 0; s < sensors.size(); ++s) {
-    for (std::size_t k = 0; k < 3; ++k) {
-      index[s].gyr[k] = need(sensors[s].gyr[k]);
-      index[s].acc[k] = need(sensors[s].acc[k]);
-      index[s].mag[k] = sensors[s].has_mag ? need(sensors[s].mag[k]) : 0;
-      needed = std::max({needed, index[s].gyr[k], index[s].acc[k], index[s].mag[k]});
-    }
+    for (std::size_t k = 0; k < 3; ++k) index[s].gyr[k] = need(sensors[s].gyr[k]);
+    for (std::size_t k = 0; k < 3; ++k) index[s].acc[k] = need(sensors[s].acc[k]);
+    for (std::size_t k = 0; k < 3; ++k) index[s].mag[k] = sensors[s].has_mag ? need(sensors[s].mag[k]) : 0;
+    for (std::size_t k = 0; k < 3; ++k) needed = std::max({needed, index[s].gyr[k], index[s].acc[k], index[s].mag[k]});
   }
   if (!missing.empty()) {
     error = at_line(path, header_line);

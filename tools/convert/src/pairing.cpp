@@ -10,6 +10,8 @@ namespace {
 
 /// Median sample periods that differ by more than this are different rates.
 constexpr double kRateTolerance = 0.01;
+/// Times this close are the same sample: far below the microsecond of the vendors' clocks [s].
+constexpr double kSameTime_s = 1e-9;
 
 std::string fmt(const char* format, double v) {
   char buf[64];
@@ -33,7 +35,8 @@ void timing_warnings(const ImuSeries& series, const SeriesTiming& t, bool interp
     std::string w = series.file;
     w += ": ";
     w += std::to_string(bridged);
-    w += " places with missing samples (a step over 1.5 sample periods), the first before line ";
+    w += bridged == 1 ? " place" : " places";
+    w += " with missing samples (a step over 1.5 sample periods), the first before line ";
     w += std::to_string(t.first_dropped_line);
     w += interpolated ? "; bridged by linear interpolation" : "; kept as they are (the time base)";
     out.push_back(w);
@@ -61,7 +64,8 @@ bool interpolate(const ImuSeries& series, double t_s, double max_step_s, std::si
                  bool* on_sample) {
   const auto& s = series.samples;
   if (on_sample) *on_sample = false;
-  if (s.empty() || !(t_s >= s.front().t_s) || !(t_s <= s.back().t_s)) return false;
+  if (s.empty() || !(t_s >= s.front().t_s - kSameTime_s) || !(t_s <= s.back().t_s + kSameTime_s)) return false;
+  t_s = std::clamp(t_s, s.front().t_s, s.back().t_s);
   if (cursor >= s.size() || s[cursor].t_s > t_s) {
     // Back in time: the last sample at or before t_s.
     const auto after = std::upper_bound(s.begin(), s.end(), t_s,
@@ -69,13 +73,16 @@ bool interpolate(const ImuSeries& series, double t_s, double max_step_s, std::si
     cursor = static_cast<std::size_t>(after - s.begin()) - 1;
   }
   while (cursor + 1 < s.size() && s[cursor + 1].t_s <= t_s) ++cursor;
-  const SeriesSample& a = s[cursor];
-  if (a.t_s == t_s) {
-    out = values_of(a, series.has_mag);
-    if (on_sample) *on_sample = true;
-    return true;
+  // Within kSameTime_s of a sample (clocks shifted by a sum that does not round exactly): that sample.
+  for (std::size_t i = cursor; i <= cursor + 1 && i < s.size(); ++i) {
+    if (std::fabs(s[i].t_s - t_s) <= kSameTime_s) {
+      out = values_of(s[i], series.has_mag);
+      if (on_sample) *on_sample = true;
+      return true;
+    }
   }
-  const SeriesSample& b = s[cursor + 1];  // exists: a.t_s < t_s <= back
+  const SeriesSample& a = s[cursor];
+  const SeriesSample& b = s[cursor + 1];  // exists: a.t_s < t_s < back
   const double step = b.t_s - a.t_s;
   if (step > max_step_s) return false;
   const double w = (t_s - a.t_s) / step;
@@ -179,7 +186,7 @@ bool pair_series(const ImuSeries& upper_in, const ImuSeries& fore_in, const Pair
   if (!grid) {
     bool have_t0 = false;
     for (const SeriesSample& s : upper.samples) {
-      if (s.t_s < out.span_start_s || s.t_s > out.span_end_s) continue;
+      if (s.t_s < out.span_start_s - kSameTime_s || s.t_s > out.span_end_s + kSameTime_s) continue;
       ImuSample f;
       bool exact = false;
       if (!interpolate(fore, s.t_s, max_step_f, cf, f, &exact)) {
