@@ -1,5 +1,5 @@
-# Debian package (CPack DEB): elbowcal_<version>_<arch>.deb with elbowd, elbow-replay, elbow-sim, the
-# systemd unit, the udev rule, the sysusers entry and /etc/elbowd/elbowd.toml (a conffile).
+# Debian package (CPack DEB): elbowcal_<version>_<arch>.deb with elbowd, elbow-replay, elbow-sim,
+# elbow-convert, the systemd unit, the udev rule, the sysusers entry and /etc/elbowd/elbowd.toml (a conffile).
 # The install() rules live next to their targets (tools/, firmware/); this file only describes the
 # package, writes its maintainer scripts and registers the package test (scripts/package.sh).
 #
@@ -182,7 +182,8 @@ set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
 set(CPACK_PACKAGE_DESCRIPTION
     "elbowd reads two IMUs (upper arm, forearm) at 100 Hz, calibrates the elbow's flexion and
 pronation axes from ordinary motion and prints flexion/extension and pronation/supination
-angles. elbow-replay runs the same core on a recording; elbow-sim writes simulated recordings.")
+angles. elbow-replay runs the same core on a recording; elbow-sim writes simulated recordings;
+elbow-convert turns Movella DOT and other CSV files into recordings.")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_STRIP_FILES ON)
 
