@@ -27,7 +27,11 @@ class ConvertFiles : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("elbowcal_convert_" + std::to_string(::getpid()) + "_" + info->name());
+    std::string name("elbowcal_convert_");
+    name += std::to_string(::getpid());
+    name += '_';
+    name += info->name();
+    dir_ = fs::temp_directory_path() / name;
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -45,11 +49,21 @@ std::string dot_text(const std::string& rows, const std::string& columns =
                                                   "PacketCounter,SampleTimeFine,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z") {
   const std::string pad(17, ',');
   std::string s = "sep=,\n";
-  s += "DeviceTag:,7" + pad + "\n";
-  s += "SyncStatus:,Synced" + pad + "\n";
-  s += "OutputRate:,60Hz" + pad + "\n";
-  s += "Measurement Mode:,Rate quantities" + pad + "\n";
-  s += "Movella Technologies B. V. 2005-2023,," + pad + "\n\n";
+  s += "DeviceTag:,7";
+  s += pad;
+  s += "\n";
+  s += "SyncStatus:,Synced";
+  s += pad;
+  s += "\n";
+  s += "OutputRate:,60Hz";
+  s += pad;
+  s += "\n";
+  s += "Measurement Mode:,Rate quantities";
+  s += pad;
+  s += "\n";
+  s += "Movella Technologies B. V. 2005-2023,,";
+  s += pad;
+  s += "\n\n";
   s += columns + "\n";
   s += rows;
   return s;

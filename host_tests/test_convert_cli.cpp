@@ -17,9 +17,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <map>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -59,6 +61,13 @@ std::string q(const fs::path& p) {
   quoted += p.string();
   quoted += '\'';
   return quoted;
+}
+
+/// The pieces joined (built piecewise: GCC 12's aarch64 -O3 flags "lit" + std::string with -Wrestrict).
+std::string cat(std::initializer_list<std::string_view> pieces) {
+  std::string s;
+  for (const std::string_view p : pieces) s += p;
+  return s;
 }
 
 std::string shortest(double v) {
@@ -151,7 +160,11 @@ class ConvertCli : public ::testing::Test {
       if (!fs::exists(b)) GTEST_SKIP() << b << " not built";
     }
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("elbowcal_convert_cli_" + std::to_string(::getpid()) + "_" + info->name());
+    std::string name("elbowcal_convert_cli_");
+    name += std::to_string(::getpid());
+    name += '_';
+    name += info->name();
+    dir_ = fs::temp_directory_path() / name;
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -222,26 +235,26 @@ TEST_F(ConvertCli, UsageErrorsExitTwo) {
   const std::string csv_cols = " --time t --gyr1 a,b,c --acc1 a,b,c --gyr2 a,b,c --acc2 a,b,c";
   const std::vector<std::pair<std::string, std::string>> bad = {
       {"", "the first argument must be the input format: dot or csv"},
-      {"xls " + up + " -o " + out, "the first argument must be the input format"},
-      {"dot " + up + " " + fo, "no output: give -o RECORDING.csv"},
-      {"dot " + up + " -o " + out, "dot needs two files"},
-      {"dot " + up + " " + fo + " -o " + out + " --gyro-unit deg/s", "--gyro-unit is for csv"},
-      {"dot " + up + " " + fo + " -o " + out + " --rate fast", "--rate must be a number of Hz in [1, 10000], not \"fast\""},
-      {"dot " + up + " " + fo + " -o " + out + " --frobnicate", "unknown option \"--frobnicate\""},
-      {"dot " + up + " " + fo + " -o " + up, "the output names an input file"},
-      {"csv in.csv -o " + out + " --gyr1 a,b,c --acc1 a,b,c --gyr2 a,b,c --acc2 a,b,c", "csv needs --time COL"},
-      {"csv in.csv -o " + out + " --time t --gyr1 a,b --acc1 a,b,c", "--gyr1 needs three column names X,Y,Z, not \"a,b\""},
-      {"csv in.csv -o " + out + " --time t --gyr1 a,b,c --acc1 a,b,c", "csv needs --gyr2 X,Y,Z and --acc2 X,Y,Z"},
-      {"csv in.csv -o " + out + csv_cols + " --gyro-unit furlongs", "--gyro-unit must be rad/s or deg/s, not \"furlongs\""},
-      {"csv in.csv -o " + out + csv_cols + " --time-unit", "--time-unit must be s, ms or us, not \"\""},
-      {"csv in.csv -o " + out + csv_cols + " --delimiter ab", "--delimiter must be one character or tab"},
-      {"csv in.csv -o " + out + csv_cols + " --skip-lines -1", "--skip-lines must be a whole number >= 0"},
-      {"csv in.csv -o " + out + csv_cols + " --time2 t2", "--time2 is for a second input file"},
+      {cat({"xls ", up, " -o ", out}), "the first argument must be the input format"},
+      {cat({"dot ", up, " ", fo}), "no output: give -o RECORDING.csv"},
+      {cat({"dot ", up, " -o ", out}), "dot needs two files"},
+      {cat({"dot ", up, " ", fo, " -o ", out, " --gyro-unit deg/s"}), "--gyro-unit is for csv"},
+      {cat({"dot ", up, " ", fo, " -o ", out, " --rate fast"}), "--rate must be a number of Hz in [1, 10000], not \"fast\""},
+      {cat({"dot ", up, " ", fo, " -o ", out, " --frobnicate"}), "unknown option \"--frobnicate\""},
+      {cat({"dot ", up, " ", fo, " -o ", up}), "the output names an input file"},
+      {cat({"csv in.csv -o ", out, " --gyr1 a,b,c --acc1 a,b,c --gyr2 a,b,c --acc2 a,b,c"}), "csv needs --time COL"},
+      {cat({"csv in.csv -o ", out, " --time t --gyr1 a,b --acc1 a,b,c"}), "--gyr1 needs three column names X,Y,Z, not \"a,b\""},
+      {cat({"csv in.csv -o ", out, " --time t --gyr1 a,b,c --acc1 a,b,c"}), "csv needs --gyr2 X,Y,Z and --acc2 X,Y,Z"},
+      {cat({"csv in.csv -o ", out, csv_cols, " --gyro-unit furlongs"}), "--gyro-unit must be rad/s or deg/s, not \"furlongs\""},
+      {cat({"csv in.csv -o ", out, csv_cols, " --time-unit"}), "--time-unit must be s, ms or us, not \"\""},
+      {cat({"csv in.csv -o ", out, csv_cols, " --delimiter ab"}), "--delimiter must be one character or tab"},
+      {cat({"csv in.csv -o ", out, csv_cols, " --skip-lines -1"}), "--skip-lines must be a whole number >= 0"},
+      {cat({"csv in.csv -o ", out, csv_cols, " --time2 t2"}), "--time2 is for a second input file"},
   };
   for (const auto& [args, message] : bad) {
     const Result r = convert(args);
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.err;
-    EXPECT_EQ(r.err.rfind("elbow-convert: " + message, 0), 0u) << args << "\n" << r.err;
+    EXPECT_EQ(r.err.rfind(cat({"elbow-convert: ", message}), 0), 0u) << args << "\n" << r.err;
     EXPECT_NE(r.err.find("usage: elbow-convert"), std::string::npos) << args;
     EXPECT_TRUE(r.out.empty()) << args;
   }
