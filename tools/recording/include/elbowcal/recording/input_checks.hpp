@@ -151,7 +151,8 @@ class InputChecks {
     bool quiet = true;         ///< ... and at every sample since
     Vec3 start_dir = Vec3::UnitZ();
     Vec3 last_dir = Vec3::UnitZ();
-    std::array<Vec3, GravityAgreement::kHypotheses> predicted{};
+    // Explicitly zero: Eigen vectors are not zeroed by value-initialization (predicted{} left garbage).
+    std::array<Vec3, GravityAgreement::kHypotheses> predicted{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
   };
   void note_gap(const RecordingRow& row);
   static std::size_t index(int scale, int imu) { return static_cast<std::size_t>(scale * 2 + imu); }
