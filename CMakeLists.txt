@@ -46,6 +46,7 @@ add_subdirectory(hal)
 add_subdirectory(drivers)
 add_subdirectory(tools)
 add_subdirectory(firmware)
+add_subdirectory(python)
 
 if(ELBOWCAL_BUILD_TESTS)
   enable_testing()

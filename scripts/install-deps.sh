@@ -19,6 +19,8 @@ HOST_PACKAGES=(
   python3                # scripts/*.py (demo's table, rig_report test, reports)
   python3-numpy python3-matplotlib   # elbow-plot (tools/plot): demo's figure, the plot_* tests
   dpkg-dev file          # cpack's DEB generator: dpkg-shlibdeps, and file to find the ELF binaries
+  pybind11-dev python3-dev python3-pytest   # the Python module elbowcal (python/) and its pytest suite
+  python3-h5py           # python/ tests: the OrientationFilter against elbow-broad on a BROAD trial
 )
 CROSS_ARCHES=(arm64 armhf)
 CROSS_PACKAGES=(qemu-user g++-aarch64-linux-gnu g++-arm-linux-gnueabihf)

@@ -20,6 +20,7 @@
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
+#include "elbowcal/recording/replay_setup.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace {
@@ -31,10 +32,6 @@ constexpr int kExitOk = 0;
 constexpr int kExitInput = 1;
 constexpr int kExitUsage = 2;
 
-/// Rows read ahead to estimate the sample rate (median of up to kRateProbeRows-1 differences).
-constexpr std::size_t kRateProbeRows = 101;
-/// Used when the recording has fewer than two finite timestamps [Hz].
-constexpr double kDefaultSampleRate_hz = 100.0;
 /// Axis error threshold for "axes within truth" [deg].
 constexpr double kAxisWithin_deg = 2.0;
 /// Angle RMSE is also reported from this long after motion onset [s].
@@ -44,12 +41,14 @@ constexpr const char* kUsage =
     "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
     "                    [--json] [--quiet] [--summary-json FILE] [--startup-until-timeout]\n"
     "                    [--zero-at SECONDS] [--gyro-unit rad/s|deg/s] [--acc-unit m/s2|g]\n"
-    "                    [--time-unit s|ms|us]\n"
+    "                    [--time-unit s|ms|us] [--full-precision]\n"
     "  INPUT.csv            recording CSV, '-' for stdin\n"
     "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
     "  --side left|right    arm side, selects the pronation sign (default right)\n"
     "  --heading 6d|9d|auto relative heading source (default: auto with magnetometer columns, else 6d)\n"
     "  --json               newline-delimited JSON instead of CSV\n"
+    "  --full-precision     every number in the shortest form that reads back to the same double\n"
+    "                       (default: angles and quality to 4 decimals, axes to 6)\n"
     "  --quiet              no summary on stderr (errors are still printed)\n"
     "  --summary-json FILE  write the summary as one JSON object (never overwrites)\n"
     "  --zero-at SECONDS    take the zero pose at this time of the recording (for recordings made\n"
@@ -135,6 +134,7 @@ struct Options {
   bool heading_given = false;
   HeadingOption heading = HeadingOption::automatic;
   bool json = false;
+  bool full_precision = false;  ///< --full-precision: shortest round-trip numbers (the Python module's test)
   bool quiet = false;
   std::string summary_json;  ///< empty: none
   bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
@@ -199,6 +199,8 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.heading_given = true;
     } else if (arg == "--json") {
       opt.json = true;
+    } else if (arg == "--full-precision") {
+      opt.full_precision = true;
     } else if (arg == "--quiet" || arg == "-q") {
       opt.quiet = true;
     } else if (arg == "--zero-at") {
@@ -254,12 +256,6 @@ std::FILE* create_new(const std::string& path, std::string& error) {
   return f;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 
 // Summary text: a non-finite value (a tracker bug) prints as "n/a", never as nan.
 std::string fmt(const char* format, double v) {
@@ -271,28 +267,6 @@ std::string fmt(const char* format, double v) {
 std::string fmt_vec(const Vec3& v) {
   return "[" + fmt("%.6f", v.x()) + ", " + fmt("%.6f", v.y()) + ", " + fmt("%.6f", v.z()) + "]";
 }
-
-/// The estimator's fit over the run (issue 6: does the recording fit a 2-DoF joint?): the residual
-/// ratio RMS e / RMS |w_r| and the formal axis std-devs, sampled every tick with an axis estimate,
-/// and the ticks per hold reason (the tracker output's hold; skipped rows count as bad_sample).
-struct FitStats {
-  static constexpr int kHoldReasons = static_cast<int>(HoldReason::flexion_not_observed) + 1;
-  uint64_t ticks_with_estimate = 0;
-  double residual_ratio_sum = 0.0;
-  uint64_t residual_ratio_below_gate = 0;  ///< ticks with the ratio under the convergence gate
-  double flexion_std_sum_deg = 0.0;
-  double pronation_std_sum_deg = 0.0;
-  uint64_t std_samples = 0;  ///< ticks with both std-devs finite (summed above)
-  std::array<uint64_t, kHoldReasons> hold_ticks{};
-  uint64_t rows = 0;  ///< rows counted in hold_ticks
-
-  void add_hold(HoldReason r) {
-    const int i = static_cast<int>(r);
-    if (i >= 0 && i < kHoldReasons) ++hold_ticks[static_cast<std::size_t>(i)];
-    ++rows;
-  }
-  double mean(double sum, uint64_t n) const { return n ? sum / static_cast<double>(n) : 0.0; }
-};
 
 /// Accuracy of one angle over a set of rows.
 struct AngleAccuracy {
@@ -408,23 +382,7 @@ bool Replay::process(RecordingRow row) {
     record = recording::make_output_record(out);
     last_out_ = out;
     have_last_out_ = true;
-    fit_.add_hold(out.hold);
-    const auto& est = tracker_->axis_estimator();
-    if (est.has_estimate()) {
-      ++fit_.ticks_with_estimate;
-      const double ratio = est.residual_ratio();
-      if (std::isfinite(ratio)) {
-        fit_.residual_ratio_sum += ratio;
-        if (ratio < est.params().converged_residual_ratio_max) ++fit_.residual_ratio_below_gate;
-      }
-      const double sf = est.flexion_axis_std_deg();
-      const double sp = est.pronation_axis_std_deg();
-      if (std::isfinite(sf) && std::isfinite(sp)) {
-        fit_.flexion_std_sum_deg += sf;
-        fit_.pronation_std_sum_deg += sp;
-        ++fit_.std_samples;
-      }
-    }
+    fit_.add_tick(out, tracker_->axis_estimator());
     if (out.axes_valid) {
       last_axes_out_ = out;
       have_axes_ = true;
@@ -456,12 +414,7 @@ bool Replay::process(RecordingRow row) {
     }
   } else {
     // Skipped: the estimator never sees it; the row keeps the last state, without angles.
-    if (have_last_out_) record = recording::make_output_record(last_out_);
-    record.tracker.t_s = row.sample.t_s;
-    record.t_valid = row.t_finite;
-    record.tracker.angles_valid = false;
-    record.tracker.quality = 0.0;
-    record.tracker.hold = HoldReason::bad_sample;
+    record = skipped_row_record(have_last_out_ ? &last_out_ : nullptr, row);
     fit_.add_hold(HoldReason::bad_sample);
   }
   return writer_->write(record);
@@ -530,34 +483,32 @@ int Replay::run() {
     return input_error(reader_->display_name() + ":" + std::to_string(reader_->line()) +
                        ": no data rows after the header");
   }
-  std::vector<double> differences;
-  for (std::size_t i = 1; i < ahead.size(); ++i) {
-    if (ahead[i].t_finite && ahead[i - 1].t_finite) {
-      differences.push_back(ahead[i].sample.t_s - ahead[i - 1].sample.t_s);
-    }
-  }
-  rate_differences_ = differences.size();
   // Exactly 1 / median, no rounding: elbowd's raw log steps t by kTickStep_s (firmware/pairing.hpp),
   // chosen so that this gives exactly the rate elbowd gave its tracker (bit-identical replay).
-  const double median_period = differences.empty() ? 0.0 : median(differences);
-  if (!differences.empty()) sample_rate_hz_ = 1.0 / median_period;
-  const std::string probe_error = checks_.check_probe(ahead, median_period, differences.size(),
+  const SampleRateEstimate rate = estimate_sample_rate(ahead);
+  rate_differences_ = rate.differences;
+  sample_rate_hz_ = rate.sample_rate_hz;
+  const std::string probe_error = checks_.check_probe(ahead, rate.median_period_s, rate.differences,
                                                       reader_->display_name());
   if (!probe_error.empty()) return input_error(probe_error);
 
-  TrackerParams& params = params_;
-  params.sample_rate_hz = sample_rate_hz_;
-  params.side = side_;
+  ReplayTrackerSetup setup;
+  setup.sample_rate_hz = sample_rate_hz_;
+  setup.side = side_;
   // Without --heading (or a raw log's mode) the tracker's own default stands (auto).
-  const bool heading_set = heading_origin_ != "tracker_default";
-  if (heading_set) set_heading(params, heading_);
-  heading_label_ = heading_set ? heading_name(heading_) : heading_param_name(params);
-  if (opt_.startup_until_timeout) params.filter.end_startup_at_rest_end = false;
-  params.zero_at_t_s = opt_.zero_at_t_s;
-  tracker_ = std::make_unique<ElbowTracker>(params);
+  setup.heading_set = heading_origin_ != "tracker_default";
+  if (setup.heading_set) set_heading(params_, heading_);
+  setup.heading = params_.heading;
+  setup.startup_until_timeout = opt_.startup_until_timeout;
+  setup.zero_at_t_s = opt_.zero_at_t_s;
+  params_ = replay_tracker_params(setup);
+  heading_label_ = setup.heading_set ? heading_name(heading_) : heading_param_name(params_);
+  tracker_ = std::make_unique<ElbowTracker>(params_);
 
+  OutputPrecision precision;
+  if (opt_.full_precision) precision = OutputPrecision{-1, -1, -1};  // negative: the shortest form
   writer_ = std::make_unique<OutputCsvWriter>(out_file_ ? out_file_ : stdout,
-                                              opt_.json ? OutputFormat::json_lines : OutputFormat::csv);
+                                              opt_.json ? OutputFormat::json_lines : OutputFormat::csv, precision);
   writer_->write_header();
   bool write_ok = true;
   for (const RecordingRow& row : ahead) write_ok = write_ok && process(row);

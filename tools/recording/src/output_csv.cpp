@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <limits>
 
 namespace elbowcal::recording {
 
@@ -84,37 +85,57 @@ void OutputCsvWriter::field_text(const char* text) {
   if (format_ == OutputFormat::json_lines) buffer_ += '"';
 }
 
-std::string_view OutputCsvWriter::format(const OutputRecord& record) {
+OutputCells output_cells(const OutputRecord& record) {
   const TrackerOutput& o = record.tracker;
+  constexpr double kEmpty = std::numeric_limits<double>::quiet_NaN();
+  OutputCells c;
+  c.number.fill(kEmpty);
+  std::size_t col = 0;
+  auto number = [&](bool valid, double value) {
+    c.number[col++] = valid && std::isfinite(value) ? value : kEmpty;
+  };
+  auto text = [&](const char* value) {
+    c.is_text[col] = true;
+    c.text[col++] = value;
+  };
+  number(record.t_valid, o.t_s);
+  number(o.angles_valid && o.flexion_observed, o.flexion_deg);
+  number(o.angles_valid && o.pronation_observed, o.pronation_deg);
+  number(o.angles_valid && o.flexion_observed && o.pronation_observed, o.carrying_deg);
+  for (int i = 0; i < 3; ++i) number(o.axes_valid, o.flexion_axis_upper[i]);
+  for (int i = 0; i < 3; ++i) number(o.axes_valid, o.pronation_axis_fore[i]);
+  text(to_string(o.state));
+  number(true, o.quality);
+  text(record.hold_valid ? to_string(o.hold) : nullptr);
+  number(record.heading_valid, record.heading_offset_deg);
+  if (record.heading_rating_label) {
+    text(record.heading_rating_label);
+  } else {
+    number(record.heading_rating_valid, record.heading_rating);
+  }
+  text(to_string(o.heading_source));
+  return c;
+}
+
+std::string_view OutputCsvWriter::format(const OutputRecord& record) {
+  // Decimals per column (kOutputColumns): t shortest, angles, axes, quality, heading.
+  const int a = precision_.angle_decimals;
+  const int x = precision_.axis_decimals;
+  const int q = precision_.quality_decimals;
+  const std::array<int, kOutputColumns.size()> decimals = {-1, a, a, a, x, x, x, x, x, x, 0, q, 0, a, q, 0};
+  const OutputCells cells = output_cells(record);
   buffer_.clear();
   const bool json = format_ == OutputFormat::json_lines;
   if (json) buffer_ += '{';
   bool first = true;
-  std::size_t col = 0;
-  auto number = [&](bool valid, double value, int decimals) {
-    key(kOutputColumns[col++], first);
-    field_number(valid, value, decimals);
-  };
-  auto text = [&](const char* value) {
-    key(kOutputColumns[col++], first);
-    field_text(value);
-  };
-  number(record.t_valid, o.t_s, -1);
-  number(o.angles_valid && o.flexion_observed, o.flexion_deg, precision_.angle_decimals);
-  number(o.angles_valid && o.pronation_observed, o.pronation_deg, precision_.angle_decimals);
-  number(o.angles_valid && o.flexion_observed && o.pronation_observed, o.carrying_deg, precision_.angle_decimals);
-  for (int i = 0; i < 3; ++i) number(o.axes_valid, o.flexion_axis_upper[i], precision_.axis_decimals);
-  for (int i = 0; i < 3; ++i) number(o.axes_valid, o.pronation_axis_fore[i], precision_.axis_decimals);
-  text(to_string(o.state));
-  number(true, o.quality, precision_.quality_decimals);
-  text(record.hold_valid ? to_string(o.hold) : nullptr);
-  number(record.heading_valid, record.heading_offset_deg, precision_.angle_decimals);
-  if (record.heading_rating_label) {
-    text(record.heading_rating_label);
-  } else {
-    number(record.heading_rating_valid, record.heading_rating, precision_.quality_decimals);
+  for (std::size_t col = 0; col < kOutputColumns.size(); ++col) {
+    key(kOutputColumns[col], first);
+    if (cells.is_text[col]) {
+      field_text(cells.text[col]);
+    } else {
+      field_number(true, cells.number[col], decimals[col]);
+    }
   }
-  text(to_string(o.heading_source));
   if (json) buffer_ += '}';
   buffer_ += '\n';
   return buffer_;

@@ -26,8 +26,9 @@ constexpr std::array<const char*, 16> kOutputColumns = {
     "heading_source",
 };
 
-/// Decimals of each number kind (fixed notation). `t` is written in the shortest form that reads
-/// back to the same double, so it equals the input's t.
+/// Decimals of each number kind (fixed notation); a negative count writes the shortest form that
+/// reads back to the same double (elbow-replay --full-precision). `t` is always written so, so it
+/// equals the input's t.
 struct OutputPrecision {
   int angle_decimals = 4;    ///< flexion/pronation/carrying/heading [deg]: 0.0001 deg
   int axis_decimals = 6;     ///< unit-vector components
@@ -58,6 +59,16 @@ inline OutputRecord make_output_record(const TrackerOutput& out) {
   return record;
 }
 
+/// The cells of one output row, column by column (kOutputColumns): a number column holds its value
+/// or NaN where the cell is written empty; a text column its text or nullptr where empty (number
+/// there is NaN). heading_rating is a text column only when heading_rating_label is set. Both writers
+/// (CSV, JSON lines) and the Python module read a row through this.
+struct OutputCells {
+  std::array<double, kOutputColumns.size()> number{};
+  std::array<const char*, kOutputColumns.size()> text{};
+  std::array<bool, kOutputColumns.size()> is_text{};
+};
+OutputCells output_cells(const OutputRecord& record);
 
 enum class OutputFormat : uint8_t {
   csv,         ///< header row, then one comma-separated row per sample
