@@ -22,6 +22,8 @@
 #include "elbowcal/recording/json_object.hpp"
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/replay_setup.hpp"
+#include "elbowcal/recording/rom_report.hpp"
+#include "elbowcal/range_of_motion.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace py = pybind11;
@@ -230,7 +232,9 @@ class ArrayReplay {
         if (skipped_rows_ == 0) first_skipped_row_ = i;
         ++skipped_rows_;
       }
-      const OutputCells cells = output_cells(process(row));
+      const OutputRecord record = process(row);
+      rom_.add(record.tracker, 1.0 / rate_.sample_rate_hz);
+      const OutputCells cells = output_cells(record);
       for (std::size_t c = 0; c < kOutputColumns.size(); ++c) {
         if (cells.is_text[c]) {
           texts[c][i] = cells.text[c];
@@ -269,6 +273,7 @@ class ArrayReplay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  RangeOfMotion rom_;  ///< over every output row, as elbow-replay's (about 290 kB: ArrayReplay lives on the heap)
 };
 
 OutputRecord ArrayReplay::process(RecordingRow& row) {
@@ -390,6 +395,7 @@ std::string ArrayReplay::summary_json() const {
     }
     j.raw("hold_ticks", h.done());
   }
+  j.raw("rom", rom_json(rom_.summary()));
   return j.done();
 }
 
@@ -439,14 +445,14 @@ py::dict track(const py::object& t, const py::object& gyr1, const py::object& ac
     std::fill(numbers[c], numbers[c] + n, std::numeric_limits<double>::quiet_NaN());
     texts[c].assign(n, nullptr);
   }
-  ArrayReplay replay(in, arm_side, true, mode, zero_at_t_s, startup_until_timeout);
+  const auto replay = std::make_unique<ArrayReplay>(in, arm_side, true, mode, zero_at_t_s, startup_until_timeout);
   std::string error;
   {
     py::gil_scoped_release release;  // the arrays are ours and numpy-owned buffers stay alive
-    error = replay.run(numbers, texts);
+    error = replay->run(numbers, texts);
   }
   if (!error.empty()) throw py::value_error(error);
-  for (const InputWarning& w : replay.warnings()) warn(w.message);
+  for (const InputWarning& w : replay->warnings()) warn(w.message);
 
   py::dict result;
   const py::module_ numpy = py::module_::import("numpy");
@@ -476,7 +482,7 @@ py::dict track(const py::object& t, const py::object& gyr1, const py::object& ac
     }
     result[kOutputColumns[c]] = numpy.attr("array")(values, py::arg("dtype") = "str");
   }
-  result["summary"] = py::module_::import("json").attr("loads")(replay.summary_json());
+  result["summary"] = py::module_::import("json").attr("loads")(replay->summary_json());
   return result;
 }
 

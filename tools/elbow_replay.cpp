@@ -21,6 +21,7 @@
 #include "elbowcal/recording/output_guard.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/recording/replay_setup.hpp"
+#include "elbowcal/recording/rom_report.hpp"
 #include "elbowcal/tracker.hpp"
 
 namespace {
@@ -327,6 +328,7 @@ class Replay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  RangeOfMotion rom_;                   ///< over every output row (docs/replay.md, "Range of motion")
   std::vector<InputWarning> warnings_;  ///< the truncated last line, then the input checks' findings
 };
 
@@ -417,6 +419,7 @@ bool Replay::process(RecordingRow row) {
     record = skipped_row_record(have_last_out_ ? &last_out_ : nullptr, row);
     fit_.add_hold(HoldReason::bad_sample);
   }
+  rom_.add(record.tracker, 1.0 / sample_rate_hz_);
   return writer_->write(record);
 }
 
@@ -725,6 +728,7 @@ void Replay::print_summary() const {
     report("angles, tracking rows: ", tracking_accuracy_);
     report("angles, onset+10 s on: ", settled_accuracy_);
   }
+  for (const std::string& text : recording::rom_text_lines(rom_.summary(), "  ")) line(text);
 }
 
 std::string Replay::summary_json() const {
@@ -846,6 +850,7 @@ std::string Replay::summary_json() const {
   } else {
     j.raw("truth_angles", "null");
   }
+  j.raw("rom", recording::rom_json(rom_.summary()));
   return j.done();
 }
 
