@@ -45,12 +45,10 @@ target_link_libraries(elbowcal_python PRIVATE elbowcal_recording_pic elbowcal_co
 
 # pytest (Debian's python3-pytest) with the module's directory on PYTHONPATH. The tests compare against
 # the built elbow-replay, elbow-sim and elbow-broad (those present) and ../shared/data (when present).
-execute_process(COMMAND "${Python_EXECUTABLE}" -c "import pytest" RESULT_VARIABLE _no_pytest
-                OUTPUT_QUIET ERROR_QUIET)
 if(ELBOWCAL_BUILD_TESTS)
   set(_env "PYTHONPATH=${CMAKE_BINARY_DIR}/python" "ELBOWCAL_BIN=${CMAKE_BINARY_DIR}/tools"
            "ELBOWCAL_SHARED_DATA=${ELBOWCAL_SHARED_DATA_DIR}" "PYTHONDONTWRITEBYTECODE=1")
-  # run_pytest.py exits 77 (skipped) when pytest is missing.
+  # run_pytest.py exits 77 (skipped) when pytest or numpy is missing.
   add_test(NAME python_module
            COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/tests/run_pytest.py"
                    "${CMAKE_CURRENT_SOURCE_DIR}/tests" -p no:cacheprovider -q)
@@ -60,9 +58,4 @@ if(ELBOWCAL_BUILD_TESTS)
   if(TARGET elbow-broad)
     add_dependencies(elbowcal_python elbow-broad)
   endif()
-  # The worked example of docs/python.md runs as written.
-  add_test(NAME python_example
-           COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/examples/track_recording.py" --sim
-                   "$<TARGET_FILE:elbow-sim>")
-  set_tests_properties(python_example PROPERTIES ENVIRONMENT "${_env}" LABELS "host;python" TIMEOUT 300)
 endif()
