@@ -38,6 +38,15 @@ using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecas
 /// The name the input checks put in their messages; their "line" is the 0-based row index.
 constexpr const char* kInputName = "arrays";
 
+/// The parts appended in order (messages are built piecewise: GCC 12 gives a false -Wrestrict on
+/// "lit" + std::string at -O3).
+template <class... Parts>
+std::string cat(const Parts&... parts) {
+  std::string s;
+  ((s += parts), ...);
+  return s;
+}
+
 std::string shape_text(const py::array& a) {
   std::string s = "(";
   for (py::ssize_t d = 0; d < a.ndim(); ++d) {
@@ -57,14 +66,14 @@ DoubleArray as_array(const py::handle& obj, const std::string& name, py::ssize_t
   try {
     a = py::module_::import("numpy").attr("asarray")(obj);
   } catch (const py::error_already_set& e) {
-    throw py::type_error(name + ": not convertible to a numpy array (" + std::string(e.what()) + ")");
+    throw py::type_error(cat(name, ": not convertible to a numpy array (", e.what(), ")"));
   }
   const char kind = a.dtype().kind();
   if (kind != 'f' && kind != 'i' && kind != 'u') {
-    throw py::type_error(name + ": dtype " + py::str(a.dtype()).cast<std::string>() +
-                         " is not a real number type; give float (or integer) values");
+    throw py::type_error(cat(name, ": dtype ", py::str(a.dtype()).cast<std::string>(),
+                             " is not a real number type; give float (or integer) values"));
   }
-  std::string expected = columns == 0 ? "(N,)" : "(N, " + std::to_string(columns) + ")";
+  std::string expected = columns == 0 ? std::string("(N,)") : cat("(N, ", std::to_string(columns), ")");
   if (rows >= 0) {
     expected += " with N = ";
     expected += std::to_string(rows);
@@ -72,7 +81,7 @@ DoubleArray as_array(const py::handle& obj, const std::string& name, py::ssize_t
   }
   const bool ndim_ok = columns == 0 ? a.ndim() == 1 : a.ndim() == 2 && a.shape(1) == columns;
   if (!ndim_ok || (rows >= 0 && a.shape(0) != rows)) {
-    throw py::value_error(name + ": shape " + shape_text(a) + ", expected " + expected);
+    throw py::value_error(cat(name, ": shape ", shape_text(a), ", expected ", expected));
   }
   return DoubleArray::ensure(a);
 }
@@ -172,15 +181,13 @@ TrackInput validate(const py::object& t, const py::object& gyr1, const py::objec
   for (py::ssize_t i = 0; i < in.rows; ++i) {
     if (!std::isfinite(tp[i])) {
       if (!skip_nonfinite) {
-        std::string m = "t: row " + std::to_string(i) + " is " + value_text(tp[i]);
-        throw py::value_error(m + hint);
+        throw py::value_error(cat("t: row ", std::to_string(i), " is ", value_text(tp[i]), hint));
       }
     } else {
       if (have_last && !(tp[i] > last_t)) {
-        std::string m = "t: row " + std::to_string(i) + " (t = " + py::repr(py::float_(tp[i])).cast<std::string>() +
-                        ") is not after row " + std::to_string(last_row) + " (t = " +
-                        py::repr(py::float_(last_t)).cast<std::string>() + "): t must increase strictly";
-        throw py::value_error(m);
+        throw py::value_error(cat("t: row ", std::to_string(i), " (t = ", py::repr(py::float_(tp[i])).cast<std::string>(),
+                                  ") is not after row ", std::to_string(last_row), " (t = ",
+                                  py::repr(py::float_(last_t)).cast<std::string>(), "): t must increase strictly"));
       }
       have_last = true;
       last_t = tp[i];
@@ -190,10 +197,8 @@ TrackInput validate(const py::object& t, const py::object& gyr1, const py::objec
     for (const Named& v : vectors) {
       const py::ssize_t c = non_finite_column(*v.array, i);
       if (c < 0) continue;
-      std::string m = v.name;
-      m += ": row " + std::to_string(i) + ", column " + std::to_string(c) + " (" + v.name + "_" + axis_letter(c) +
-           ") is " + value_text(v.array->data()[i * 3 + c]);
-      throw py::value_error(m + hint);
+      throw py::value_error(cat(v.name, ": row ", std::to_string(i), ", column ", std::to_string(c), " (", v.name, "_",
+                                axis_letter(c), ") is ", value_text(v.array->data()[i * 3 + c]), hint));
     }
   }
   return in;
@@ -402,14 +407,14 @@ std::string ArrayReplay::summary_json() const {
 ArmSide parse_side(const std::string& side) {
   if (side == "right") return ArmSide::right;
   if (side == "left") return ArmSide::left;
-  throw py::value_error("side: must be 'left' or 'right', not '" + side + "'");
+  throw py::value_error(cat("side: must be 'left' or 'right', not '", side, "'"));
 }
 
 HeadingMode parse_heading(const std::string& heading) {
   if (heading == "6d") return HeadingMode::imu_6d;
   if (heading == "9d") return HeadingMode::mag_9d;
   if (heading == "auto") return HeadingMode::automatic;
-  throw py::value_error("heading: must be '6d', '9d' or 'auto', not '" + heading + "'");
+  throw py::value_error(cat("heading: must be '6d', '9d' or 'auto', not '", heading, "'"));
 }
 
 py::dict track(const py::object& t, const py::object& gyr1, const py::object& acc1, const py::object& gyr2,
@@ -419,7 +424,7 @@ py::dict track(const py::object& t, const py::object& gyr1, const py::object& ac
   const ArmSide arm_side = parse_side(side);
   const HeadingMode mode = parse_heading(heading);
   if (nonfinite != "raise" && nonfinite != "skip") {
-    throw py::value_error("nonfinite: must be 'raise' or 'skip', not '" + nonfinite + "'");
+    throw py::value_error(cat("nonfinite: must be 'raise' or 'skip', not '", nonfinite, "'"));
   }
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();
   if (!zero_at.is_none()) {
@@ -497,12 +502,12 @@ class PyOrientationFilter {
   py::array_t<double> update(const py::object& gyr, const py::object& acc, const py::object& mag) {
     const DoubleArray g = as_array(gyr, "gyr", -1, 0);
     const DoubleArray a = as_array(acc, "acc", -1, 0);
-    if (g.shape(0) != 3) throw py::value_error("gyr: shape " + shape_text(g) + ", expected (3,)");
-    if (a.shape(0) != 3) throw py::value_error("acc: shape " + shape_text(a) + ", expected (3,)");
+    if (g.shape(0) != 3) throw py::value_error(cat("gyr: shape ", shape_text(g), ", expected (3,)"));
+    if (a.shape(0) != 3) throw py::value_error(cat("acc: shape ", shape_text(a), ", expected (3,)"));
     Vec3 m = Vec3::Zero();
     if (!mag.is_none()) {
       const DoubleArray ma = as_array(mag, "mag", -1, 0);
-      if (ma.shape(0) != 3) throw py::value_error("mag: shape " + shape_text(ma) + ", expected (3,)");
+      if (ma.shape(0) != 3) throw py::value_error(cat("mag: shape ", shape_text(ma), ", expected (3,)"));
       m = Vec3(ma.data()[0], ma.data()[1], ma.data()[2]);
     }
     step(Vec3(g.data()[0], g.data()[1], g.data()[2]), Vec3(a.data()[0], a.data()[1], a.data()[2]), m, !mag.is_none());
@@ -581,14 +586,14 @@ class PyOrientationFilter {
   static AnyFilter make_filter(double rate_hz, const OrientationFilterParams& params, const std::string& scalar) {
     // Above 1 Hz: the filter takes periods under 1 s (else it would quietly use 0.01 s).
     if (!(std::isfinite(rate_hz) && rate_hz > 1.0)) {
-      throw py::value_error("rate_hz: must be a finite sample rate above 1 Hz, not " +
-                            py::repr(py::float_(rate_hz)).cast<std::string>());
+      throw py::value_error(
+          cat("rate_hz: must be a finite sample rate above 1 Hz, not ", py::repr(py::float_(rate_hz)).cast<std::string>()));
     }
     const double period_s = 1.0 / rate_hz;
     if (scalar == "double") return OrientationFilter<double>(params, period_s);
     if (scalar == "float") return OrientationFilter<float>(params, period_s);
     if (scalar == "fixed") return OrientationFilter<Q7_24>(params, period_s);
-    throw py::value_error("scalar: must be 'double', 'float' or 'fixed', not '" + scalar + "'");
+    throw py::value_error(cat("scalar: must be 'double', 'float' or 'fixed', not '", scalar, "'"));
   }
 
   std::string scalar_;
