@@ -64,6 +64,38 @@ TEST(OutputCsv, FormatsATrackingRow) {
   EXPECT_TRUE(labelled.ends_with(",tracking,0.8765,none,-3.2100,held,magnetometer\n")) << labelled;
 }
 
+TEST(OutputCsv, NegativeDecimalsWriteTheShortestRoundTripForm) {
+  OutputCsvWriter w(nullptr, OutputFormat::csv, OutputPrecision{-1, -1, -1});  // elbow-replay --full-precision
+  OutputRecord r = tracking_record();
+  r.tracker.flexion_deg = 12.345678901234567;
+  r.tracker.flexion_axis_upper = Vec3(0.1 + 0.2, -0.8, 0.0);
+  EXPECT_EQ(w.format(r),
+            "40.01,12.345678901234567,-45.00004,-1e-05,0.30000000000000004,-0.8,0,0,0,-1,"
+            "tracking,0.87654,none,,,magnetometer\n");
+}
+
+TEST(OutputCsv, CellsAreNaNOrNullWhereTheCsvIsEmpty) {
+  OutputRecord r = tracking_record();
+  OutputCells c = output_cells(r);
+  EXPECT_EQ(c.number[0], 40.01);
+  EXPECT_EQ(c.number[1], 12.345678);
+  EXPECT_EQ(c.number[5], -0.8);
+  EXPECT_TRUE(c.is_text[10] && std::string(c.text[10]) == "tracking");
+  EXPECT_TRUE(c.is_text[12] && std::string(c.text[12]) == "none");
+  EXPECT_TRUE(std::isnan(c.number[13]) && !c.is_text[13]);  // heading not valid
+  EXPECT_TRUE(std::isnan(c.number[10]));                     // a text column has no number
+  r.tracker.angles_valid = false;
+  r.tracker.axes_valid = false;
+  r.hold_valid = false;
+  r.tracker.quality = kNaN;
+  c = output_cells(r);
+  for (int i : {1, 2, 3, 4, 5, 6, 7, 8, 9, 11}) EXPECT_TRUE(std::isnan(c.number[static_cast<std::size_t>(i)])) << i;
+  EXPECT_TRUE(c.is_text[12] && c.text[12] == nullptr);
+  r.heading_rating_label = "held";
+  c = output_cells(r);
+  EXPECT_TRUE(c.is_text[14] && std::string(c.text[14]) == "held");
+}
+
 TEST(OutputCsv, InvalidFieldsAreEmpty) {
   OutputCsvWriter w(nullptr, OutputFormat::csv);
   OutputRecord r;
