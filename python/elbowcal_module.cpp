@@ -113,6 +113,8 @@ struct TrackInput {
   DoubleArray t, gyr1, acc1, gyr2, acc2;
   bool has_mag1 = false, has_mag2 = false;
   DoubleArray mag1, mag2;
+  bool has_rezero = false;
+  DoubleArray rezero;  ///< 1: re-zero before this row's tick (the recording's rezero column), else 0
   py::ssize_t rows = 0;
 };
 
@@ -121,6 +123,7 @@ struct TrackInput {
 RecordingRow make_row(const TrackInput& in, py::ssize_t i) {
   RecordingRow row;
   row.line = static_cast<uint64_t>(i);
+  row.rezero = in.has_rezero && in.rezero.data()[i] == 1.0;
   const double t = in.t.data()[i];
   row.t_finite = std::isfinite(t);
   row.sample.t_s = row.t_finite ? t : 0.0;
@@ -152,7 +155,8 @@ RecordingRow make_row(const TrackInput& in, py::ssize_t i) {
 
 /// Validates the inputs: shapes, dtypes, finite values (unless skipped) and t strictly increasing.
 TrackInput validate(const py::object& t, const py::object& gyr1, const py::object& acc1, const py::object& gyr2,
-                    const py::object& acc2, const py::object& mag1, const py::object& mag2, bool skip_nonfinite) {
+                    const py::object& acc2, const py::object& mag1, const py::object& mag2, const py::object& rezero,
+                    bool skip_nonfinite) {
   TrackInput in;
   in.t = as_array(t, "t", -1, 0);
   in.rows = in.t.shape(0);
@@ -165,6 +169,21 @@ TrackInput validate(const py::object& t, const py::object& gyr1, const py::objec
   in.has_mag2 = !mag2.is_none();
   if (in.has_mag1) in.mag1 = as_array(mag1, "mag1", in.rows, 3);
   if (in.has_mag2) in.mag2 = as_array(mag2, "mag2", in.rows, 3);
+  in.has_rezero = !rezero.is_none();
+  if (in.has_rezero) {
+    const py::array as_given = py::module_::import("numpy").attr("asarray")(rezero);
+    // bool is fine here (a flag per row); as_array takes numbers only.
+    const py::object numbers = as_given.dtype().kind() == 'b' ? py::object(as_given.attr("astype")("float64"))
+                                                               : py::object(as_given);
+    in.rezero = as_array(numbers, "rezero", in.rows, 0);
+    for (py::ssize_t i = 0; i < in.rows; ++i) {
+      const double v = in.rezero.data()[i];
+      if (v != 0.0 && v != 1.0 && !std::isnan(v)) {  // NaN: an empty cell, as 0
+        throw py::value_error(cat("rezero: row ", std::to_string(i), " is ", py::repr(py::float_(v)).cast<std::string>(),
+                                  "; it must be 0 or 1 (1: re-zero before this row's tick)"));
+      }
+    }
+  }
 
   struct Named {
     const char* name;
@@ -278,6 +297,7 @@ class ArrayReplay {
   double last_t_s_ = 0.0;
   bool have_t_ = false;
   FitStats fit_;
+  uint64_t rezeros_ = 0;  ///< rows with rezero 1
   RangeOfMotion rom_;  ///< over every output row, as elbow-replay's (about 290 kB: ArrayReplay lives on the heap)
 };
 
@@ -292,6 +312,10 @@ OutputRecord ArrayReplay::process(RecordingRow& row) {
     if (!have_t_) first_t_s_ = row.sample.t_s;
     have_t_ = true;
     last_t_s_ = row.sample.t_s;
+  }
+  if (row.rezero) {  // before the tick it preceded on the device, as elbow-replay
+    tracker_->request_rezero();
+    ++rezeros_;
   }
   if (!row.sample_finite) {
     fit_.add_hold(HoldReason::bad_sample);
@@ -357,6 +381,7 @@ std::string ArrayReplay::summary_json() const {
   j.boolean("zero_pose_taken", s.zero_pose_taken);
   j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
   j.boolean("zero_pose_joint_still", s.zero_pose_joint_still);
+  j.integer("rezeros", rezeros_);
   j.boolean("motion_started", s.motion_started);
   j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
   j.boolean("converged", s.converged);
@@ -419,8 +444,8 @@ HeadingMode parse_heading(const std::string& heading) {
 
 py::dict track(const py::object& t, const py::object& gyr1, const py::object& acc1, const py::object& gyr2,
                const py::object& acc2, const py::object& mag1, const py::object& mag2, const std::string& side,
-               const std::string& heading, const py::object& zero_at, const std::string& nonfinite,
-               bool startup_until_timeout) {
+               const std::string& heading, const py::object& zero_at, const py::object& rezero,
+               const std::string& nonfinite, bool startup_until_timeout) {
   const ArmSide arm_side = parse_side(side);
   const HeadingMode mode = parse_heading(heading);
   if (nonfinite != "raise" && nonfinite != "skip") {
@@ -435,7 +460,7 @@ py::dict track(const py::object& t, const py::object& gyr1, const py::object& ac
     }
     if (!std::isfinite(zero_at_t_s)) throw py::value_error("zero_at: must be a finite time in seconds");
   }
-  const TrackInput in = validate(t, gyr1, acc1, gyr2, acc2, mag1, mag2, nonfinite == "skip");
+  const TrackInput in = validate(t, gyr1, acc1, gyr2, acc2, mag1, mag2, rezero, nonfinite == "skip");
   if (mode == HeadingMode::mag_9d && !(in.has_mag1 && in.has_mag2)) {
     throw py::value_error("heading '9d' needs both magnetometers: mag1 and mag2");
   }
@@ -617,14 +642,15 @@ PYBIND11_MODULE(elbowcal, m) {
 
   m.def("track", &track, py::arg("t"), py::arg("gyr1"), py::arg("acc1"), py::arg("gyr2"), py::arg("acc2"),
         py::arg("mag1") = py::none(), py::arg("mag2") = py::none(), py::arg("side") = "right",
-        py::arg("heading") = "auto", py::arg("zero_at") = py::none(), py::kw_only(),
+        py::arg("heading") = "auto", py::arg("zero_at") = py::none(), py::kw_only(), py::arg("rezero") = py::none(),
         py::arg("nonfinite") = "raise", py::arg("startup_until_timeout") = false,
         R"doc(Runs the elbow tracker over a recording, as elbow-replay does on the same data.
 
 t: (N,) times [s], strictly increasing. gyr1, acc1 (IMU1, upper arm), gyr2, acc2 (IMU2, forearm):
 (N, 3) [rad/s], [m/s^2]. mag1, mag2: (N, 3), any unit, optional (without them the filters run 6D).
 side: 'right' or 'left'. heading: '6d', '9d' or 'auto'. zero_at: time of the zero pose [s], or None
-(the first still stretch). nonfinite: 'raise' (default: a ValueError naming the argument and row) or
+(the first still stretch). rezero: (N,) 0/1 or bool, or None: 1 re-zeroes before that row's tick (the
+recording's rezero column, elbowd's raw log). nonfinite: 'raise' (default: a ValueError naming the argument and row) or
 'skip' (such rows are not ticked, as elbow-replay skips NaN rows). startup_until_timeout: as
 elbow-replay --startup-until-timeout.
 

@@ -33,7 +33,7 @@ def read_recording(path):
     for name in ("gyr1", "acc1", "gyr2", "acc2", "mag1", "mag2", "flexion_axis_true", "pronation_axis_true"):
         if name + "_x" in cells:
             out[name] = np.column_stack([numbers(cells[name + "_" + a]) for a in "xyz"])
-    for name in ("flexion_true_deg", "pronation_true_deg"):
+    for name in ("flexion_true_deg", "pronation_true_deg", "rezero"):
         if name in cells:
             out[name] = numbers(cells[name])
     return out

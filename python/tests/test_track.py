@@ -36,7 +36,7 @@ def track(recording, **kwargs):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = elbowcal.track(r["t"], r["gyr1"], r["acc1"], r["gyr2"], r["acc2"], r.get("mag1"), r.get("mag2"),
-                                **kwargs)
+                                rezero=r.get("rezero"), **kwargs)
     return result, r["first_data_line"], [w for w in caught if issubclass(w.category, elbowcal.InputWarning)]
 
 
@@ -142,6 +142,25 @@ def test_nan_rows_a_gap_and_full_scale(sim_recording, tmp_path):
     assert summary["input_checks"]["beyond_full_scale_rows"] == 1
     assert result["summary"]["first_skipped_row"] == 300
     assert result["hold"][300] == "bad_sample" and result["hold"][900] == "bad_sample"
+
+
+def test_a_rezero_column(tmp_path):
+    """The recording's rezero column (elbowd's raw log): re-zero before that row's tick; the next still
+    pose (a still phase at 20-24 s) becomes the zero."""
+    rec = tmp_path / "still.csv"
+    subprocess.run([str(tool("elbow-sim")), "-o", str(rec), "--duration", "35", "--seed", "4", "--phase",
+                    "still:20:4"], check=True, capture_output=True)
+    lines = rec.read_text().splitlines()
+    first = next(i for i, l in enumerate(lines) if not l.startswith("#"))
+    rows = [l + (",rezero" if i == 0 else ",1" if i in (1500, 1700) else ",0" if i % 2 else ",")
+            for i, l in enumerate(lines[first:])]
+    edited = tmp_path / "rezero.csv"
+    edited.write_text("\n".join(lines[:first] + rows) + "\n")
+    result, summary = assert_same(edited, tmp_path, [])
+    assert summary["rezeros"] == 2 and result["summary"]["rezeros"] == 2
+    # It changed the run: the zero pose is the later still phase, not the start's.
+    assert track(rec)[0]["summary"]["zero_pose_t_s"] < 5.0
+    assert result["summary"]["zero_pose_t_s"] > 20.0
 
 
 @pytest.mark.parametrize("relative", ["arm/qmt_right_arm.csv", "rig/openaxes_circle-100.csv"])

@@ -111,6 +111,20 @@ def test_options_are_checked():
         elbowcal.track(*args, nonfinite="drop")
 
 
+def test_rezero_must_be_zero_or_one():
+    args = still_arrays()
+    flags = np.zeros(300)
+    flags[100] = 2
+    with pytest.raises(ValueError, match=r"^rezero: row 100 is 2\.0; it must be 0 or 1"):
+        elbowcal.track(*args, rezero=flags)
+    with pytest.raises(ValueError, match=r"^rezero: shape \(299,\), expected \(N,\) with N = 300"):
+        elbowcal.track(*args, rezero=np.zeros(299))
+    flags = np.zeros(300, dtype=bool)
+    flags[200] = True
+    s = elbowcal.track(*args, rezero=flags)["summary"]
+    assert s["rezeros"] == 1 and s["zero_pose_t_s"] > 2.0  # the zero was taken again after row 200
+
+
 def test_t_in_milliseconds_is_the_input_checks_error():
     t, g1, a1, g2, a2 = still_arrays()
     with pytest.raises(ValueError, match=r"t looks like milliseconds"):
