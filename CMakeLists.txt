@@ -51,6 +51,8 @@ if(ELBOWCAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(host_tests)
 endif()
+# After enable_testing(): the module's pytest suite is a CTest test.
+add_subdirectory(python)
 if(ELBOWCAL_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
