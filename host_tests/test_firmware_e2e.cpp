@@ -394,6 +394,50 @@ TEST(FirmwareE2E, AReZeroIsInTheRawLogAndTheReplayReproducesIt) {
   }
 }
 
+// A stalled stream leaves a gap in the raw log's t; elbowd's tracker goes on across it. The replay of
+// an elbowd raw log must do the same (a gap in any other recording restarts the tracker), or a log
+// from a loaded device would not replay to the device's output.
+TEST(FirmwareE2E, AGapInTheRawLogIsReplayedAsTheDeviceWentOn) {
+  if (!exists(kReplay)) GTEST_SKIP() << "elbow-replay not built (" << kReplay << ")";
+  TempDir dir;
+  const std::string raw = dir / "raw.csv";
+  ASSERT_EQ(run({kElbowd, "--simulate", "--duration", "12", "--speed", "20", "--stdout", "none", "--raw-log", raw,
+                 "--no-realtime"},
+                dir / "o", dir / "e"),
+            0)
+      << read_file(dir / "e");
+  // 1.5 s of rows cut out at t = 6 s: the device stalled there.
+  std::vector<std::string> lines = lines_of(read_file(raw));
+  std::size_t header = 0;
+  while (header < lines.size() && lines[header].rfind("t,", 0) != 0) ++header;
+  ASSERT_LT(header + 1000, lines.size());
+  lines.erase(lines.begin() + static_cast<std::ptrdiff_t>(header + 600), lines.begin() + static_cast<std::ptrdiff_t>(header + 750));
+  const std::string gapped = dir / "gapped.csv";
+  {
+    std::ofstream f(gapped);
+    for (const std::string& l : lines) f << l << '\n';
+  }
+  const std::vector<std::string> device = lines_of(replay_in_process(gapped, ArmSide::right));
+  const std::string replayed = dir / "replayed.csv";
+  ASSERT_EQ(run({kReplay, gapped, "-o", replayed}, dir / "r.out", dir / "r.err"), 0) << read_file(dir / "r.err");
+  expect_replay_matches(device, lines_of(read_file(replayed)), "gapped raw log");
+  EXPECT_NE(read_file(dir / "r.err").find("an elbowd raw log: the tracker went on across them"), std::string::npos)
+      << read_file(dir / "r.err");
+  // Without elbowd's comment line the same rows restart the tracker at the gap: other output.
+  std::vector<std::string> plain;
+  for (std::size_t i = header; i < lines.size(); ++i) plain.push_back(lines[i]);
+  const std::string anonymous = dir / "anonymous.csv";
+  {
+    std::ofstream f(anonymous);
+    for (const std::string& l : plain) f << l << '\n';
+  }
+  const std::string restarted = dir / "restarted.csv";
+  ASSERT_EQ(run({kReplay, anonymous, "-o", restarted}, dir / "r2.out", dir / "r2.err"), 0) << read_file(dir / "r2.err");
+  EXPECT_NE(read_file(dir / "r2.err").find("the tracker started afresh after each"), std::string::npos)
+      << read_file(dir / "r2.err");
+  EXPECT_NE(read_file(restarted), read_file(replayed));
+}
+
 TEST(FirmwareE2E, RawLogNeverOverwrites) {
   TempDir dir;
   const std::string raw = dir / "raw.csv";

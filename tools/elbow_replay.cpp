@@ -92,6 +92,7 @@ const char* heading_param_name(const elbowcal::TrackerParams& params) {
 /// What an elbowd raw log's comment line "tick 100 Hz (t step ...), pairing delay N ms, side S,
 /// heading H" says (firmware/src/main.cpp writes it; logs before the heading key have no heading).
 struct RawLogSettings {
+  bool device_log = false;  ///< the comment line of elbowd's raw log is there
   bool has_side = false;
   ArmSide side = ArmSide::right;
   bool has_heading = false;
@@ -102,6 +103,7 @@ RawLogSettings raw_log_settings(const std::vector<std::string>& comments) {
   RawLogSettings out;
   for (const std::string& c : comments) {
     if (c.rfind("tick 100 Hz (t step ", 0) != 0) continue;
+    out.device_log = true;
     // The value after ", <key> ", up to the next comma or the end.
     const auto value_of = [&c](const std::string& key) -> std::string {
       const std::string tag = ", " + key + " ";
@@ -314,6 +316,7 @@ class Replay {
   bool have_t_ = false;
   FitStats fit_;
   uint64_t rezeros_ = 0;                ///< rows with rezero = 1 (re-zeros replayed)
+  bool device_log_ = false;             ///< elbowd's raw log: gaps do not restart the tracker
   RangeOfMotion rom_;                   ///< over every output row (docs/replay.md, "Range of motion")
   std::vector<InputWarning> warnings_;  ///< the truncated last line, then the input checks' findings
 };
@@ -358,7 +361,9 @@ void Replay::add_accuracy(AngleAccuracy& acc, const RecordingRow& row, const Tra
 }
 
 bool Replay::process(RecordingRow row) {
-  if (checks_.add_row(row)) restart_after_gap();  // also marks a row beyond full scale as bad
+  // Also marks a row beyond full scale as bad. A gap restarts the tracker, except in elbowd's raw log:
+  // there the device's tracker went on across it (a stalled stream), and the replay must equal it.
+  if (checks_.add_row(row) && !device_log_) restart_after_gap();
   OutputRecord record;
   if (row.t_finite) {
     if (!have_t_) first_t_s_ = row.sample.t_s;
@@ -443,6 +448,8 @@ int Replay::run() {
   }
   // An elbowd raw log names the side and heading mode its tracker ran with; an option overrides.
   const RawLogSettings logged = raw_log_settings(reader_->header_comments());
+  device_log_ = logged.device_log;
+  checks_.set_device_log(device_log_);
   if (!opt_.side_given && logged.has_side) {
     side_ = logged.side;
     side_origin_ = "recording";
@@ -592,8 +599,14 @@ void Replay::print_summary() const {
          std::to_string(checks_.first_beyond_full_scale_line()) + ")");
   }
   if (checks_.gap_count()) {
-    line("  gaps in time:     " + std::to_string(checks_.gap_count()) + " (the tracker started afresh after each; " +
-         "the first at line " + std::to_string(checks_.gaps().front().line) + ")");
+    std::string gaps("  gaps in time:     ");
+    gaps += std::to_string(checks_.gap_count());
+    gaps += device_log_ ? " (an elbowd raw log: the tracker went on across them, as on the device; "
+                        : " (the tracker started afresh after each; ";
+    gaps += "the first at line ";
+    gaps += std::to_string(checks_.gaps().front().line);
+    gaps += ")";
+    line(gaps);
   }
   if (!warnings_.empty()) line("  warnings:         " + std::to_string(warnings_.size()) + " (above)");
   std::string heading = "  heading:          ";

@@ -445,8 +445,13 @@ std::string InputChecks::finish(const ImuOrderInput& order, const std::string& n
       text += i + 1 < std::min<std::size_t>(gaps_.size(), 3) ? "," : "";
     }
     if (gap_count_ > 3) text += ", ...";
-    text += ". The tracker started afresh after each (filters, window and zero pose: it needs a new still "
-            "pose); the summary's zero pose, onset and convergence are those after the last gap";
+    if (device_log_) {
+      text += ". An elbowd raw log: the device's tracker went on across each (the stream stalled), and so "
+              "does the replay, to give the device's output";
+    } else {
+      text += ". The tracker started afresh after each (filters, window and zero pose: it needs a new still "
+              "pose); the summary's zero pose, onset and convergence are those after the last gap";
+    }
     warn("gap", text);
   }
   order_ = imu_order(order);

@@ -122,6 +122,9 @@ class InputChecks {
   /// Every row, units applied, in order. Returns true when the row follows a gap (the tracker must
   /// start afresh before it). Marks a row beyond full scale as not finite (a bad sample).
   bool add_row(RecordingRow& row);
+  /// The recording is elbowd's raw log: its tracker went on across gaps (a stalled stream), so the
+  /// replay must too to reproduce it; the gap warning says so instead of "started afresh".
+  void set_device_log(bool device_log) { device_log_ = device_log; }
 
   /// After the last row: the end-of-run checks. Returns an error message or an empty string.
   std::string finish(const ImuOrderInput& order, const std::string& name);
@@ -169,6 +172,7 @@ class InputChecks {
   std::vector<InputWarning> warnings_;
   std::vector<TimeGap> gaps_;
   uint64_t gap_count_ = 0;
+  bool device_log_ = false;
   uint64_t beyond_rows_ = 0;
   uint64_t first_beyond_line_ = 0;
   const char* first_beyond_field_ = nullptr;
