@@ -1,4 +1,5 @@
 #include "elbowcal/firmware/config.hpp"
+#include "elbowcal/firmware/http_server.hpp"
 
 #include <arpa/inet.h>
 
@@ -345,6 +346,18 @@ ConfigResult parse_config(const std::string& text, const std::string& file) {
     return v.size() < 200 ? "" : "is too long (at most 199 characters)";
   });
   val.get_int(out, "output", "raw_log_flush_ms", 50, 1000, c.raw_log_flush_ms);
+  std::string http;
+  val.get_string(out, "output", "http", http, [&c](const std::string& v) -> std::string {
+    if (v.empty()) return "";  // "" = off, as when absent
+    bool loopback = false;
+    return parse_http_address(v, c.http_address, c.http_port, loopback);
+  });
+  c.http_enabled = !http.empty();
+  val.get_int_as(out, "output", "http_max_clients", 1, HttpServer::kMaxClientsLimit, c.http_max_clients);
+  val.get_string(out, "output", "http_token", c.http_token, [](const std::string& v) { return check_http_token(v); });
+  val.get_string(out, "output", "http_web_dir", c.http_web_dir, [](const std::string& v) -> std::string {
+    return v.empty() || v[0] == '/' ? "" : "must be an absolute directory path";
+  });
   val.finish_section(out, "output");
 
   const toml::table* tracker = val.table(doc, "tracker", "");

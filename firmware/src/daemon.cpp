@@ -289,6 +289,7 @@ void OutputWriter::write_record(const TickRecord& record) {
     std::string err;
     if (!raw_log_.write(record.input, std::nullopt, err)) raw_log_failed(err);
   }
+  if (options_.http) options_.http->publish(record.output, record.rezeroed);  // never blocks
   ++rows_;
 }
 
@@ -485,7 +486,20 @@ int Daemon::run() {
     cleanup_fds();
     return 1;
   }
-  OutputWriter writer(*out_ring_, options_.output, clock, *status_);
+  std::unique_ptr<HttpServer> http;
+  OutputOptions output = options_.output;
+  if (options_.http_enabled) {
+    http = std::make_unique<HttpServer>(options_.http, *status_);
+    if (!http->start(error)) {
+      std::fprintf(stderr, "elbowd: %s\n", error.c_str());
+      cleanup_fds();
+      return 1;
+    }
+    std::fprintf(stderr, "elbowd: live view on http://%s:%u/\n", options_.http.address.c_str(),
+                 static_cast<unsigned>(http->port()));
+    output.http = http.get();
+  }
+  OutputWriter writer(*out_ring_, output, clock, *status_);
   if (!writer.open(error)) {
     std::fprintf(stderr, "elbowd: %s\n", error.c_str());
     cleanup_fds();
@@ -593,12 +607,14 @@ int Daemon::run() {
   tick_thread.join();
   stop_writer.store(true, std::memory_order_release);
   writer_thread.join();
+  if (http) http->stop();
   if (!writer.finish(error)) {
     std::fprintf(stderr, "elbowd: output: %s\n", error.c_str());
     exit_code = 1;
   }
   if (board_.led) board_.led->set(false);
   if (options_.print_summary) print_summary(writer, processor);
+  if (http && options_.print_summary) std::fprintf(stderr, "%s\n", http->summary_line().c_str());
   cleanup_fds();
   return exit_code;
 }

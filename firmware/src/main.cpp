@@ -11,6 +11,7 @@
 #include "elbowcal/firmware/board.hpp"
 #include "elbowcal/firmware/config.hpp"
 #include "elbowcal/firmware/daemon.hpp"
+#include "elbowcal/firmware/http_server.hpp"
 #include "elbowcal/firmware/mount.hpp"
 #include "elbowcal/firmware/mount_check.hpp"
 #include "elbowcal/firmware/pairing.hpp"
@@ -45,6 +46,8 @@ void print_usage(std::FILE* f) {
                "  --raw-log PATH     write the raw-data log to PATH (must not exist)\n"
                "  --no-raw-log       no raw-data log\n"
                "  --udp ADDR:PORT    also send JSON datagrams to ADDR:PORT (overrides output.udp*)\n"
+               "  --http [ADDR:]PORT serve the live view on loopback (127.x.x.x; PORT alone: 127.0.0.1;\n"
+               "                     overrides output.http; another address only in the config)\n"
                "  --no-realtime      do not try SCHED_FIFO / mlockall\n"
                "  --quiet            no summary on stderr at exit\n"
                "signals: SIGUSR1 re-zero; SIGTERM, SIGINT stop cleanly (all outputs flushed)\n",
@@ -91,6 +94,7 @@ int main(int argc, char** argv) {
   std::string raw_log_path;
   bool no_raw_log = false;
   std::string udp_override;
+  std::string http_override;
   bool no_realtime = false;
   bool quiet = false;
   bool check_mounting = false;
@@ -157,6 +161,9 @@ int main(int argc, char** argv) {
     } else if (arg == "--udp") {
       if (!(v = value("--udp"))) return option_error("--udp needs ADDR:PORT");
       udp_override = v;
+    } else if (arg == "--http") {
+      if (!(v = value("--http"))) return option_error("--http needs PORT or ADDR:PORT");
+      http_override = v;
     } else if (arg == "--no-realtime") {
       no_realtime = true;
     } else if (arg == "--quiet" || arg == "-q") {
@@ -222,6 +229,31 @@ int main(int argc, char** argv) {
     config.udp_port = static_cast<uint16_t>(port);
   }
 
+  if (!http_override.empty()) {
+    std::string address;
+    uint16_t port = 0;
+    bool loopback = false;
+    const std::string why = parse_http_address(http_override, address, port, loopback);
+    if (!why.empty()) {
+      std::string m("--http \"");
+      m += http_override;
+      m += "\": ";
+      m += why;
+      return usage_error(m);
+    }
+    // Serving the angles beyond this machine is a deliberate choice, written down in the config.
+    if (!loopback) {
+      std::string m("--http \"");
+      m += http_override;
+      m += "\": only a loopback address (127.x.x.x) on the command line; to serve other machines, set "
+           "[output] http = \"ADDR:PORT\" in the config (docs/live-view.md, \"Security\")";
+      return usage_error(m);
+    }
+    config.http_enabled = true;
+    config.http_address = address;
+    config.http_port = port;
+  }
+
   Board board;
   std::string error;
   bool opened = false;
@@ -248,6 +280,14 @@ int main(int argc, char** argv) {
   options.config = config;
   options.duration_s = duration_s;
   options.print_summary = !quiet;
+  options.http_enabled = config.http_enabled;
+  options.http.address = config.http_address;
+  options.http.port = config.http_port;
+  options.http.max_clients = config.http_max_clients;
+  options.http.token = config.http_token;
+  options.http.web_dir = config.http_web_dir;
+  options.http.full_precision = config.full_precision;
+  options.http.board_kind = board.kind;
   OutputOptions& out = options.output;
   out.stdout_format = config.stdout_format;
   out.stdout_stream = stdout;

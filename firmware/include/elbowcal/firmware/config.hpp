@@ -53,6 +53,13 @@ struct Config {
   bool raw_log_enabled = true;       ///< write the raw-data log (recording CSV)
   std::string raw_log_dir = "/var/lib/elbowd";  ///< directory for elbowd-<date>-<time>.csv
   int64_t raw_log_flush_ms = 500;    ///< flush (and fdatasync) at least this often [ms], 50..1000
+  // [output] live web view (docs/live-view.md)
+  bool http_enabled = false;         ///< output.http is set: serve the live view
+  std::string http_address = "127.0.0.1";  ///< IPv4 address to listen on ("PORT" alone: loopback)
+  uint16_t http_port = 0;            ///< TCP port
+  int http_max_clients = 4;          ///< /events streams at once, 1..16; more get 503
+  std::string http_token;            ///< POST /rezero needs it; "" = re-zero over HTTP disabled
+  std::string http_web_dir;          ///< the page's files; "" = next to elbowd (../share/elbowcal/web)
   // [tracker]
   ArmSide side = ArmSide::right;     ///< "right" or "left": pronation sign
   /// "auto" (default), "6d" or "9d": where R(1<-2)'s heading comes from (docs/heading.md). "6d"

@@ -20,6 +20,7 @@
 
 #include "elbowcal/firmware/board.hpp"
 #include "elbowcal/firmware/config.hpp"
+#include "elbowcal/firmware/http_server.hpp"
 #include "elbowcal/firmware/latency.hpp"
 #include "elbowcal/firmware/pairing.hpp"
 #include "elbowcal/firmware/realtime.hpp"
@@ -147,6 +148,7 @@ struct OutputOptions {
   bool raw_log_mag_fore = false;                   ///< raw log has mag2_* columns
   std::vector<std::string> raw_log_comments;       ///< "# ..." lines before the header
   int64_t flush_interval_ns = 500'000'000;         ///< raw log flush period [ns] (<= 1 s)
+  HttpServer* http = nullptr;                      ///< the live view, fed each row (set by Daemon::run)
 };
 
 class OutputWriter {
@@ -204,6 +206,8 @@ struct DaemonOptions {
   OutputOptions output;
   double duration_s = 0.0;   ///< stop after this much clock time [s]; 0 = until SIGTERM/SIGINT
   bool print_summary = true; ///< counters and latency figures on stderr at exit
+  bool http_enabled = false; ///< serve the live view (docs/live-view.md)
+  HttpOptions http;
 };
 
 class Daemon {
