@@ -86,3 +86,18 @@ if(ELBOWCAL_PLOT_PYTHON3 AND TARGET elbow-replay AND TARGET elbow-sim AND NOT CM
                    --bin "$<TARGET_FILE_DIR:elbow-replay>" --plot "${CMAKE_SOURCE_DIR}/tools/plot/elbow_plot.py")
   set_tests_properties(plot_unit plot_cli PROPERTIES LABELS "host;plot" TIMEOUT 300)
 endif()
+
+# The live web view (docs/live-view.md): elbowd --simulate --http on a free loopback port, its
+# endpoints, bad requests, the client limit, a stalled client and the re-zero token
+# (test_live_view.py); the page rendered in headless Chromium, skipped (77) without chromium
+# (test_live_view_page.py). Host builds only: they start the built elbowd directly.
+if(ELBOWCAL_PYTHON3 AND TARGET elbowd AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME live_view
+           COMMAND "${ELBOWCAL_PYTHON3}" "${CMAKE_CURRENT_SOURCE_DIR}/live_view/test_live_view.py"
+                   --elbowd "$<TARGET_FILE:elbowd>")
+  add_test(NAME live_view_page
+           COMMAND "${ELBOWCAL_PYTHON3}" "${CMAKE_CURRENT_SOURCE_DIR}/live_view/test_live_view_page.py"
+                   --elbowd "$<TARGET_FILE:elbowd>")
+  set_tests_properties(live_view live_view_page PROPERTIES LABELS "host;live_view" TIMEOUT 300
+                       SKIP_RETURN_CODE 77)
+endif()

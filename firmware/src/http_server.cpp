@@ -183,6 +183,7 @@ struct HttpServer::Stream {
   std::size_t offset = 0;
   int64_t last_data_ns = 0;
   uint64_t dropped_reported = 0;
+  int socket_fd = -1;  ///< the client's socket: watched for its hang-up while waiting for rows
 };
 
 struct HttpServer::Snapshot {
@@ -300,6 +301,7 @@ bool HttpServer::start(std::string& error) {
       MHD_OPTION_CONNECTION_TIMEOUT, kConnectionTimeout_s,
       MHD_OPTION_CONNECTION_MEMORY_LIMIT, kConnectionMemoryBytes,
       MHD_OPTION_THREAD_STACK_SIZE, kHttpThreadStackBytes,
+      MHD_OPTION_STRICT_FOR_CLIENT, 1,  // a malformed request gets 400, not a guess
       MHD_OPTION_END);
   if (daemon_ == nullptr) {
     ::close(fd);
@@ -554,7 +556,13 @@ struct HttpCallbacks {
         st->last_data_ns = now;
         continue;
       }
-      wait_eventfd(slot.wake_fd, 250);
+      // Wait for a row, or for the client to go away: a closed view frees its place at once
+      // instead of at the next failed send.
+      pollfd pfds[2] = {{slot.wake_fd, POLLIN, 0}, {st->socket_fd, POLLRDHUP, 0}};
+      if (::poll(pfds, st->socket_fd >= 0 ? 2 : 1, 250) > 0) {
+        if (pfds[0].revents & POLLIN) drain_eventfd(slot.wake_fd);
+        if (pfds[1].revents & (POLLRDHUP | POLLHUP | POLLERR)) return MHD_CONTENT_READER_END_WITH_ERROR;
+      }
     }
   }
 
@@ -626,6 +634,7 @@ struct HttpCallbacks {
     slot->state.store(HttpServer::Slot::kActive, std::memory_order_release);
     server.clients_served_.fetch_add(1, std::memory_order_relaxed);
     if (const MHD_ConnectionInfo* info = MHD_get_connection_info(connection, MHD_CONNECTION_INFO_CONNECTION_FD)) {
+      st->socket_fd = info->connect_fd;
       ::setsockopt(info->connect_fd, SOL_SOCKET, SO_SNDBUF, &kStreamSendBufferBytes, sizeof kStreamSendBufferBytes);
     }
     MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_TYPE, "text/event-stream");
