@@ -46,6 +46,7 @@ missing=()
 command -v "$triplet-g++" >/dev/null || missing+=("g++-$triplet")
 [ "$build_only" = 1 ] || command -v "$qemu" >/dev/null || missing+=(qemu-user)
 for f in "/usr/lib/$triplet/libgtest.a" "/usr/lib/$triplet/pkgconfig/libgpiod.pc" \
+         "/usr/lib/$triplet/pkgconfig/libmicrohttpd.pc" \
          "/usr/lib/$triplet/cmake/tomlplusplus"; do
   [ -e "$f" ] || missing+=("$f")
 done

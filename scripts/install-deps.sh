@@ -13,16 +13,18 @@ HOST_PACKAGES=(
   libbenchmark-dev       # benchmarks/
   libgpiod-dev           # hal/ GPIO (v1.6 API on Debian 12)
   libtomlplusplus-dev    # elbowd config parser
+  libmicrohttpd-dev      # elbowd's live web view (HTTP server)
   libhdf5-dev            # elbow-broad only (host tool, never the firmware)
   clang-14 libclang-rt-14-dev   # libFuzzer target for the CSV reader
   valgrind               # callgrind instruction counts
   python3                # scripts/*.py (demo's table, rig_report test, reports)
   python3-numpy python3-matplotlib   # elbow-plot (tools/plot): demo's figure, the plot_* tests
   dpkg-dev file          # cpack's DEB generator: dpkg-shlibdeps, and file to find the ELF binaries
+  chromium               # headless: the live view's page test (live_view_page)
 )
 CROSS_ARCHES=(arm64 armhf)
 CROSS_PACKAGES=(qemu-user g++-aarch64-linux-gnu g++-arm-linux-gnueabihf)
-CROSS_LIBS=(libgpiod-dev libgtest-dev libgmock-dev libtomlplusplus-dev libstdc++6 libc6-dev)
+CROSS_LIBS=(libgpiod-dev libgtest-dev libgmock-dev libtomlplusplus-dev libmicrohttpd-dev libstdc++6 libc6-dev)
 
 want_cross=0
 for arg in "$@"; do

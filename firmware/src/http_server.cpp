@@ -58,6 +58,8 @@ constexpr int kExtraConnections = 8;               ///< page, status and re-zero
 constexpr int kStreamSendBufferBytes = 32 * 1024;  ///< a stalled client's backlog in the kernel stays small
 constexpr int64_t kKeepaliveNs = 5'000'000'000;    ///< a comment line when no row came for this long
 constexpr uint64_t kMaxPageFileBytes = 1 << 20;
+constexpr uint64_t kHistoryEveryRows = 50;         ///< /history: one point per 0.5 s
+constexpr std::size_t kHistoryPoints = 600;        ///< /history: the last 5 min
 
 const char* state_hint(TrackerState s) {
   switch (s) {
@@ -196,6 +198,17 @@ struct HttpServer::Snapshot {
   bool tracking_reached = false;
   double tracking_t_s = 0.0;          ///< first row in state tracking
   TrackerState previous = TrackerState::zeroing;
+  /// The axes every kHistoryEveryRows rows, the newest kHistoryPoints (a circular buffer): /history,
+  /// so a page opened late still shows them converging.
+  struct AxisPoint {
+    double t_s = 0.0;
+    bool valid = false;
+    Vec3 axis1 = Vec3::Zero();
+    Vec3 axis2 = Vec3::Zero();
+  };
+  std::vector<AxisPoint> history = std::vector<AxisPoint>(kHistoryPoints);
+  std::size_t history_next = 0;   ///< next slot to write
+  std::size_t history_size = 0;   ///< points held
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -385,6 +398,15 @@ void HttpServer::handle_row(const HttpRow& row) {
       s.tracking_t_s = row.output.t_s;
     }
     s.previous = row.output.state;
+    if (s.rows % kHistoryEveryRows == 1) {
+      Snapshot::AxisPoint& p = s.history[s.history_next];
+      p.t_s = row.output.t_s;
+      p.valid = row.output.axes_valid;
+      p.axis1 = row.output.flexion_axis_upper;
+      p.axis2 = row.output.pronation_axis_fore;
+      s.history_next = (s.history_next + 1) % s.history.size();
+      s.history_size = std::min(s.history_size + 1, s.history.size());
+    }
   }
   if (line.size() > EventLine::kCapacity) return;  // cannot happen (the row is far shorter); never cut a row
   EventLine event;
@@ -473,6 +495,30 @@ std::string HttpServer::status_json() const {
   rezero.integer("refused", rezero_refused_.load(std::memory_order_relaxed));
   j.raw("rezero", rezero.done());
   return j.done();
+}
+
+std::string HttpServer::history_json() const {
+  std::string out("{\"period_s\":");
+  recording::append_shortest(out, static_cast<double>(kHistoryEveryRows) * kTickStep_s);
+  out += ",\"columns\":[\"t\",\"axis1_x\",\"axis1_y\",\"axis1_z\",\"axis2_x\",\"axis2_y\",\"axis2_z\"],\"points\":[";
+  std::lock_guard<std::mutex> lock(snapshot_mutex_);
+  const Snapshot& s = *snapshot_;
+  const std::size_t n = s.history.size();
+  for (std::size_t i = 0; i < s.history_size; ++i) {
+    const Snapshot::AxisPoint& p = s.history[(s.history_next + n - s.history_size + i) % n];
+    if (i) out += ',';
+    out += '[';
+    recording::append_fixed(out, p.t_s, 2);
+    for (const Vec3* v : {&p.axis1, &p.axis2}) {
+      for (int k = 0; k < 3; ++k) {
+        out += ',';
+        if (!p.valid || !recording::append_fixed(out, (*v)[k], 4)) out += "null";
+      }
+    }
+    out += ']';
+  }
+  out += "]}";
+  return out;
 }
 
 std::string HttpServer::summary_line() const {
@@ -690,6 +736,10 @@ struct HttpCallbacks {
       if (!get) return error(connection, MHD_HTTP_METHOD_NOT_ALLOWED, "use GET", "GET, HEAD");
       return respond(connection, MHD_HTTP_OK, server.status_json() + "\n", "application/json");
     }
+    if (path == "/history") {
+      if (!get) return error(connection, MHD_HTTP_METHOD_NOT_ALLOWED, "use GET", "GET, HEAD");
+      return respond(connection, MHD_HTTP_OK, server.history_json() + "\n", "application/json");
+    }
     if (path == "/rezero") {
       if (m != MHD_HTTP_METHOD_POST) return error(connection, MHD_HTTP_METHOD_NOT_ALLOWED, "use POST", "POST");
       return rezero(server, connection);
@@ -713,7 +763,7 @@ struct HttpCallbacks {
     }
     std::string message("no such page: ");
     message += path.size() > 200 ? path.substr(0, 200) : path;
-    message += " (try /, /events, /status or POST /rezero)";
+    message += " (try /, /events, /status, /history or POST /rezero)";
     return error(connection, MHD_HTTP_NOT_FOUND, message);
   }
 };

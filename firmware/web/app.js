@@ -4,8 +4,9 @@
 
 const HINTS = { zeroing: "hold still", calibrating: "move your arm", tracking: "tracking" };
 const PLOT_S = 10;          // angle plot span [s]
-const AXES_S = 60;          // axis plot span [s]
-const AXES_EVERY = 10;      // one axis point every 10 rows (10 Hz)
+const AXES_MAX_S = 300;     // axis plot: since the start, at most the last 5 min [s]
+const AXES_MIN_S = 30;      // ... and at least 30 s wide
+const AXES_EVERY = 50;      // one axis point every 50 rows (0.5 s, as /history)
 const $ = (id) => document.getElementById(id);
 
 const angles = [];          // {t, f, p} for the last PLOT_S seconds
@@ -35,7 +36,7 @@ function onRow(row) {
     const a1 = row.axis1_x === null ? null : [row.axis1_x, row.axis1_y, row.axis1_z];
     const a2 = row.axis2_x === null ? null : [row.axis2_x, row.axis2_y, row.axis2_z];
     axes.push({ t: row.t, a1: a1, a2: a2 });
-    while (axes.length && row.t - axes[0].t > AXES_S) axes.shift();
+    while (axes.length && row.t - axes[0].t > AXES_MAX_S) axes.shift();
   }
   dirty = true;
 }
@@ -110,8 +111,9 @@ function draw() {
       [{ color: css("--flexion"), get: (a) => a.f }, { color: css("--pronation"), get: (a) => a.p }], 30);
     const comp = (key, i) => (pt) => (pt[key] ? pt[key][i] : null);
     const colors = [css("--x"), css("--y"), css("--z")];
-    drawSeries($("axis1"), axes, lastRow.t, AXES_S, -1, 1, colors.map((c, i) => ({ color: c, get: comp("a1", i) })), 0.5);
-    drawSeries($("axis2"), axes, lastRow.t, AXES_S, -1, 1, colors.map((c, i) => ({ color: c, get: comp("a2", i) })), 0.5);
+    const span = Math.min(AXES_MAX_S, Math.max(AXES_MIN_S, axes.length ? lastRow.t - axes[0].t : 0));
+    drawSeries($("axis1"), axes, lastRow.t, span, -1, 1, colors.map((c, i) => ({ color: c, get: comp("a1", i) })), 0.5);
+    drawSeries($("axis2"), axes, lastRow.t, span, -1, 1, colors.map((c, i) => ({ color: c, get: comp("a2", i) })), 0.5);
   }
   requestAnimationFrame(draw);
 }
@@ -192,6 +194,20 @@ $("rezero-form").addEventListener("submit", async (e) => {
 });
 try { $("token").value = sessionStorage.getItem("elbowd-token") || ""; } catch (err) { /* private mode */ }
 
+// The axes so far (elbowd keeps the last 5 min), so a page opened late still sees them converge.
+async function loadHistory() {
+  try {
+    const r = await fetch("history", { cache: "no-store" });
+    const h = await r.json();
+    const first = axes.length ? axes[0].t : Infinity;
+    const past = h.points.filter((p) => p[0] < first).map((p) => ({
+      t: p[0], a1: p[1] === null ? null : [p[1], p[2], p[3]], a2: p[4] === null ? null : [p[4], p[5], p[6]] }));
+    axes.unshift(...past);
+    dirty = true;
+  } catch (err) { /* the plot then starts empty */ }
+}
+
+loadHistory();
 connect();
 pollStatus();
 requestAnimationFrame(draw);

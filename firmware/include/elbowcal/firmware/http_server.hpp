@@ -105,6 +105,7 @@ class HttpServer {
   void distribute();
   void handle_row(const HttpRow& row);
   std::string status_json() const;
+  std::string history_json() const;
   bool load_page(std::string& error);
 
   friend struct HttpCallbacks;  ///< the libmicrohttpd callbacks (http_server.cpp)
