@@ -354,7 +354,9 @@ ConfigResult parse_config(const std::string& text, const std::string& file) {
   });
   c.http_enabled = !http.empty();
   val.get_int_as(out, "output", "http_max_clients", 1, HttpServer::kMaxClientsLimit, c.http_max_clients);
-  val.get_string(out, "output", "http_token", c.http_token, [](const std::string& v) { return check_http_token(v); });
+  val.get_string(out, "output", "http_token", c.http_token, [](const std::string& v) {
+    return v.empty() ? std::string() : check_http_token(v);  // "" = re-zero over HTTP disabled
+  });
   val.get_string(out, "output", "http_web_dir", c.http_web_dir, [](const std::string& v) -> std::string {
     return v.empty() || v[0] == '/' ? "" : "must be an absolute directory path";
   });
