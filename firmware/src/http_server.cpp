@@ -21,6 +21,7 @@
 
 #include "elbowcal/firmware/daemon.hpp"
 #include "elbowcal/recording/json_object.hpp"
+#include "elbowcal/recording/rom_report.hpp"
 
 namespace elbowcal::firmware {
 
@@ -209,6 +210,9 @@ struct HttpServer::Snapshot {
   std::vector<AxisPoint> history = std::vector<AxisPoint>(kHistoryPoints);
   std::size_t history_next = 0;   ///< next slot to write
   std::size_t history_size = 0;   ///< points held
+  /// The session's range of motion from the rows this server got (the same definition as elbowd's
+  /// end-of-session summary; 2 x 288 KB of histogram, allocated once).
+  std::unique_ptr<RangeOfMotion> rom = std::make_unique<RangeOfMotion>();
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -398,6 +402,7 @@ void HttpServer::handle_row(const HttpRow& row) {
       s.tracking_t_s = row.output.t_s;
     }
     s.previous = row.output.state;
+    s.rom->add(row.output, kTickStep_s);
     if (s.rows % kHistoryEveryRows == 1) {
       Snapshot::AxisPoint& p = s.history[s.history_next];
       p.t_s = row.output.t_s;
@@ -455,8 +460,8 @@ std::string HttpServer::status_json() const {
     axes.vec("flexion_axis_upper", o.axes_valid, o.flexion_axis_upper);
     axes.vec("pronation_axis_fore", o.axes_valid, o.pronation_axis_fore);
     j.raw("axes", axes.done());
+    j.raw("range_of_motion", recording::rom_json(s.rom->summary()));
   }
-  j.raw("range_of_motion", "null");
   recording::JsonObject drops;
   drops.integer("acquisition_ring", status_.acq_dropped.load(std::memory_order_relaxed));
   drops.integer("output_ring", status_.out_dropped.load(std::memory_order_relaxed));

@@ -149,6 +149,8 @@ function showRom(status) {
     cell("rom-flex-range", rom.flexion_range_deg);
     cell("rom-pro-min", rom.pronation_min_deg); cell("rom-pro-max", rom.pronation_max_deg);
     cell("rom-pro-range", rom.pronation_range_deg);
+    $("rom-reps").textContent = String(rom.flexion_repetitions);
+    $("rom-tracking").textContent = fmt(rom.tracking_s, 0);
     return;
   }
   $("rom-note").textContent = "(since this page opened)";

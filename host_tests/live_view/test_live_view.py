@@ -83,6 +83,7 @@ def main():
         for key in ("state", "quality", "zero_pose", "axes", "range_of_motion", "drops", "clients"):
             check(key in st, "/status has %s" % key)
         check(st["state"] in ("zeroing", "calibrating", "tracking"), "/status state is a tracker state (%s)" % st["state"])
+        check(st["rows"] > 50 and st["zero_pose"]["taken"], "/status: rows so far (%d), the zero pose taken" % st["rows"])
 
         # /events at the full rate: about 100 rows a second, each a JSON row with the CSV's columns.
         ev = EventReader(d.port)
@@ -170,6 +171,11 @@ def main():
               "the stalled client's rows are dropped and counted (%s), the reading one's are not" % dropped)
         check(st["drops"]["clients"] >= dropped[1], "/status drops.clients counts them (%d)" % st["drops"]["clients"])
         check(read_rows >= 0.8 * 100 * stall_s, "the reading client got its rows meanwhile (%d in %.0f s)" % (read_rows, stall_s))
+        rom = st["range_of_motion"]
+        check(rom["flexion_rows"] > 0 and rom["flexion_min_deg"] <= rom["flexion_p5_deg"] <= rom["flexion_p95_deg"]
+              <= rom["flexion_max_deg"] and rom["flexion_rows"] <= st["rows"],
+              "/status range_of_motion: flexion %.1f .. %.1f deg over %d rows" % (
+                  rom["flexion_min_deg"], rom["flexion_max_deg"], rom["flexion_rows"]))
         for key in ("output_ring", "acquisition_ring", "http_ring"):
             check(st["drops"][key] == before["drops"][key] == 0, "no %s drops while a client stalls (%d)" % (key, st["drops"][key]))
         outputs = st["counters"]["outputs"] - before["counters"]["outputs"]

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "elbowcal/firmware/spsc_ring.hpp"
+#include "elbowcal/range_of_motion.hpp"
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/tracker_types.hpp"
 
