@@ -65,6 +65,9 @@ class Chromium:
         targets = self.call("Target.getTargets")["targetInfos"]
         page = [t for t in targets if t["type"] == "page"][0]
         self.session = self.call("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
+        # A phone's screen (headless windows are at least 500 px wide).
+        self.call("Emulation.setDeviceMetricsOverride", {"width": 360, "height": 1400, "deviceScaleFactor": 1,
+                                                         "mobile": True})
 
     def call(self, method, params=None, timeout=30):
         self.next_id += 1
@@ -200,13 +203,15 @@ def main():
                       "a wrong token is refused on the page (%r)" % result)
                 browser.evaluate("document.getElementById('token').value = '%s'; "
                                  "document.querySelector('#rezero-form button').click()" % token)
+                # Both: the tick counts the re-zero, and the page has the answer (the tick may be first).
                 deadline = time.monotonic() + 10
-                while time.monotonic() < deadline and d.status()["zero_pose"]["rezeros"] != 1:
+                result = ""
+                while time.monotonic() < deadline and not (d.status()["zero_pose"]["rezeros"] == 1 and
+                                                           result.startswith("re-zero requested")):
                     time.sleep(0.2)
-                result = browser.evaluate("document.getElementById('rezero-result').textContent") or ""
+                    result = browser.evaluate("document.getElementById('rezero-result').textContent") or ""
                 check(d.status()["zero_pose"]["rezeros"] == 1 and result.startswith("re-zero requested"),
                       "the page's re-zero button with the token re-zeroes (%r)" % result)
-                print("DEBUG", d.read_stderr()[-600:], browser.evaluate("document.getElementById('token').value"))
             finally:
                 browser.close()
     finally:
