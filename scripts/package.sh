@@ -57,13 +57,16 @@ verify_deb() {
   depends="$(field Depends)"
   echo "   Depends: $depends"
   dpkg-deb -I "$deb" > "$tmp/info.txt" || fail "dpkg-deb -I failed"
+  # The live view's HTTP server (dpkg-shlibdeps finds it from elbowd's NEEDED entries).
+  case "$depends" in *libmicrohttpd*) ;; *) fail "Depends lacks libmicrohttpd: $depends" ;; esac
 
   # dpkg-deb -c: the file list.
   dpkg-deb -c "$deb" > "$tmp/contents.txt" || fail "dpkg-deb -c failed"
   local path
   for path in ./usr/bin/elbowd ./usr/bin/elbow-replay ./usr/bin/elbow-sim ./etc/elbowd/elbowd.toml \
               ./usr/lib/udev/rules.d/60-elbowcal.rules ./usr/lib/sysusers.d/elbowd.conf \
-              ./usr/lib/systemd/system/elbowd.service; do
+              ./usr/lib/systemd/system/elbowd.service ./usr/share/elbowcal/web/index.html \
+              ./usr/share/elbowcal/web/app.js ./usr/share/elbowcal/web/style.css; do
     # /lib and /usr/lib are the same directory on Debian 12 (merged /usr): accept either.
     local alt="${path/#.\/usr\/lib\//./lib/}"
     if ! awk '{print $6}' "$tmp/contents.txt" | grep -qxF -e "$path" -e "$alt"; then
@@ -175,7 +178,8 @@ install_test() {
     fail "dpkg's database does not list /etc/elbowd/elbowd.toml as a conffile"
   local f
   for f in usr/bin/elbowd usr/bin/elbow-replay usr/bin/elbow-sim etc/elbowd/elbowd.toml \
-           usr/lib/systemd/system/elbowd.service usr/lib/udev/rules.d/60-elbowcal.rules; do
+           usr/lib/systemd/system/elbowd.service usr/lib/udev/rules.d/60-elbowcal.rules \
+           usr/share/elbowcal/web/index.html; do
     [ -f "$root/$f" ] || [ -f "$root/${f/#usr\/lib\//lib/}" ] || fail "/$f not installed"
   done
   # The postinst made the service user in the throw-away root, in every device group.

@@ -221,8 +221,13 @@ def main():
         st = d.status()
         check(st["zero_pose"]["rezeros"] == 1 and st["rezero"]["requested"] == 1,
               "the token's re-zero reached the tick (rezeros %d)" % st["zero_pose"]["rezeros"])
+        stalled = EventReader(d.port, rcvbuf=4096)  # connected and not reading when elbowd stops
+        time.sleep(3)
     finally:
+        t0 = time.monotonic()
         code, err = d.stop()
+        stop_s = time.monotonic() - t0
+    check(stop_s < 5, "SIGTERM with a stalled client connected: elbowd exits in %.2f s" % stop_s)
     check(code == 0 and "http: re-zero requested by 127.0.0.1" in err, "re-zero said on stderr, exit 0")
 
     print("live view: %d checks failed" % len(failures) if failures else "live view: all checks passed")
