@@ -13,6 +13,7 @@ HOST_PACKAGES=(
   libbenchmark-dev       # benchmarks/
   libgpiod-dev           # hal/ GPIO (v1.6 API on Debian 12)
   libtomlplusplus-dev    # elbowd config parser
+  libmicrohttpd-dev      # elbowd's live web view (HTTP server)
   libhdf5-dev            # elbow-broad only (host tool, never the firmware)
   clang-14 libclang-rt-14-dev   # libFuzzer target for the CSV reader
   valgrind               # callgrind instruction counts
@@ -21,10 +22,11 @@ HOST_PACKAGES=(
   dpkg-dev file          # cpack's DEB generator: dpkg-shlibdeps, and file to find the ELF binaries
   pybind11-dev python3-dev python3-pytest   # the Python module elbowcal (python/) and its pytest suite
   python3-h5py           # python/ tests: the OrientationFilter against elbow-broad on a BROAD trial
+  chromium               # headless: the live view's page test (live_view_page)
 )
 CROSS_ARCHES=(arm64 armhf)
 CROSS_PACKAGES=(qemu-user g++-aarch64-linux-gnu g++-arm-linux-gnueabihf)
-CROSS_LIBS=(libgpiod-dev libgtest-dev libgmock-dev libtomlplusplus-dev libstdc++6 libc6-dev)
+CROSS_LIBS=(libgpiod-dev libgtest-dev libgmock-dev libtomlplusplus-dev libmicrohttpd-dev libstdc++6 libc6-dev)
 
 want_cross=0
 for arg in "$@"; do
