@@ -775,55 +775,8 @@ std::string Replay::summary_json() const {
   j.number_or_null("magnetometer_handover_t_s", s.magnetometer_handover, s.magnetometer_handover_t_s);
   j.string("side", side_ == ArmSide::left ? "left" : "right");
   j.string("side_source", side_origin_);
-  j.boolean("zero_pose_taken", s.zero_pose_taken);
-  j.number_or_null("zero_pose_t_s", s.zero_pose_taken, s.zero_pose_t_s);
-  j.boolean("zero_pose_joint_still", s.zero_pose_joint_still);
-  j.integer("rezeros", rezeros_);
-  j.boolean("motion_started", s.motion_started);
-  j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
-  j.boolean("converged", s.converged);
-  j.number_or_null("converged_t_s", s.converged, s.converged_t_s);
-  j.number_or_null("converged_after_onset_s", s.converged && s.motion_started,
-                   s.converged_t_s - s.motion_onset_t_s);
-  j.key("final_state");
-  j.text += have_last_out_ ? std::string("\"") + to_string(last_out_.state) + "\"" : "null";
-  j.number_or_null("final_quality", have_last_out_, last_out_.quality);
-  j.boolean("axes_valid", have_axes_);
-  j.vec("flexion_axis", have_axes_, last_axes_out_.flexion_axis_upper);
-  j.vec("pronation_axis", have_axes_, last_axes_out_.pronation_axis_fore);
-  {
-    const auto& est = tracker_->axis_estimator();
-    const bool e = est.has_estimate();
-    JsonObject f;
-    f.boolean("has_estimate", e);
-    f.boolean("converged", est.converged());
-    f.number_or_null("residual_ratio_final", e, est.residual_ratio());
-    f.number_or_null("residual_ratio_mean", fit_.ticks_with_estimate > 0,
-                     fit_.mean(fit_.residual_ratio_sum, fit_.ticks_with_estimate));
-    f.number_or_null("rms_residual_rad_s_final", e, est.rms_residual_rad_s());
-    f.number("residual_ratio_gate", est.params().converged_residual_ratio_max);
-    f.integer("ticks_with_estimate", fit_.ticks_with_estimate);
-    f.integer("ticks_residual_ratio_below_gate", fit_.residual_ratio_below_gate);
-    f.number_or_null("flexion_axis_std_deg_final", e, est.flexion_axis_std_deg());
-    f.number_or_null("pronation_axis_std_deg_final", e, est.pronation_axis_std_deg());
-    f.number_or_null("flexion_axis_std_deg_mean", fit_.std_samples > 0,
-                     fit_.mean(fit_.flexion_std_sum_deg, fit_.std_samples));
-    f.number_or_null("pronation_axis_std_deg_mean", fit_.std_samples > 0,
-                     fit_.mean(fit_.pronation_std_sum_deg, fit_.std_samples));
-    f.number("axis_std_gate_deg", est.params().converged_std_deg);
-    f.integer("steps_total", est.steps_total());
-    f.integer("restarts", est.restarts());
-    f.string("last_hold", to_string(est.last_hold()));
-    // The quality figure's zero points (docs/tracker.md), to read the final quality against the fit.
-    f.number("quality_axis_std_zero_deg", tracker_->params().quality_axis_std_zero_deg);
-    f.number("quality_residual_ratio_zero", tracker_->params().quality_residual_ratio_zero);
-    j.raw("fit", f.done());
-    JsonObject h;
-    for (int i = 0; i < FitStats::kHoldReasons; ++i) {
-      h.integer(to_string(static_cast<HoldReason>(i)), fit_.hold_ticks[static_cast<std::size_t>(i)]);
-    }
-    j.raw("hold_ticks", h.done());
-  }
+  append_run_summary(j, *tracker_, rezeros_, have_last_out_ ? &last_out_ : nullptr,
+                     have_axes_ ? &last_axes_out_ : nullptr, fit_);
   if (have_truth_axes_) {
     JsonObject t;
     t.number_or_null("flexion_axis_error_deg", have_axes_ && have_flexion_axis_true_,

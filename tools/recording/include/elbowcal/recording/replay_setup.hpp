@@ -10,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "elbowcal/recording/json_object.hpp"
 #include "elbowcal/recording/output_csv.hpp"
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/tracker.hpp"
@@ -69,5 +70,12 @@ struct FitStats {
   void add_tick(const TrackerOutput& out, const ElbowTracker::AxisEstimator& estimator);
   double mean(double sum, uint64_t n) const { return n ? sum / static_cast<double>(n) : 0.0; }
 };
+
+/// The summary's keys from "zero_pose_taken" to "hold_ticks" (zero pose, re-zeros, onset,
+/// convergence, final state and axes, the fit and the holds), the same for elbow-replay's
+/// --summary-json and the Python module's summary. last_out / last_axes_out: the last output and the
+/// last one with axes (nullptr: none).
+void append_run_summary(JsonObject& j, const ElbowTracker& tracker, uint64_t rezeros, const TrackerOutput* last_out,
+                        const TrackerOutput* last_axes_out, const FitStats& fit);
 
 }  // namespace elbowcal::recording
