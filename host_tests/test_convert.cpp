@@ -14,6 +14,7 @@
 #include "elbowcal/convert/pairing.hpp"
 #include "elbowcal/convert/text_table.hpp"
 #include "elbowcal/recording/unit_options.hpp"
+#include "test_dir.hpp"
 
 namespace {
 
@@ -26,14 +27,7 @@ const std::string kDotDir = ELBOWCAL_SOURCE_DIR "/host_tests/data/dot/";
 class ConvertFiles : public ::testing::Test {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name("elbowcal_convert_");
-    name += std::to_string(::getpid());
-    name += '_';
-    name += info->name();
-    dir_ = fs::temp_directory_path() / name;
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = elbowcal::test::make_test_dir("elbowcal_convert_");
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string file(const std::string& name, const std::string& text) {

@@ -28,6 +28,7 @@
 #include "elbowcal/recording/recording_reader.hpp"
 #include "elbowcal/recording/unit_options.hpp"
 #include "test_emulator.hpp"
+#include "test_dir.hpp"
 
 namespace {
 
@@ -159,14 +160,7 @@ class ConvertCli : public ::testing::Test {
     for (const std::string& b : {kConvert, kReplay, kSim}) {
       if (!fs::exists(b)) GTEST_SKIP() << b << " not built";
     }
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name("elbowcal_convert_cli_");
-    name += std::to_string(::getpid());
-    name += '_';
-    name += info->name();
-    dir_ = fs::temp_directory_path() / name;
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = elbowcal::test::make_test_dir("elbowcal_convert_cli_");
   }
   void TearDown() override {
     if (!dir_.empty()) fs::remove_all(dir_);

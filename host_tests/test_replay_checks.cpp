@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "test_emulator.hpp"
+#include "test_dir.hpp"
 
 namespace {
 
@@ -123,14 +124,7 @@ class ReplayChecks : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!fs::exists(kReplay) || !fs::exists(kSim)) GTEST_SKIP() << "elbow-replay or elbow-sim not built";
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name = "elbowcal_checks_";
-    name += std::to_string(::getpid());
-    name += '_';
-    name += info->name();
-    dir_ = fs::temp_directory_path() / name;
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = elbowcal::test::make_test_dir("elbowcal_checks_");
   }
   void TearDown() override {
     if (!dir_.empty()) fs::remove_all(dir_);

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "test_dir.hpp"
 #include "test_emulator.hpp"
 #include "test_portable_inputs.hpp"
 
@@ -127,11 +128,7 @@ class ReplayCli : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!fs::exists(kBinary)) GTEST_SKIP() << "elbow-replay not built at " << kBinary;
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("elbowcal_replay_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = elbowcal::test::make_test_dir("elbowcal_replay_");
   }
   void TearDown() override {
     if (!dir_.empty()) fs::remove_all(dir_);
