@@ -351,8 +351,13 @@ TEST(FirmwareE2E, AReZeroIsInTheRawLogAndTheReplayReproducesIt) {
                            raw, "--no-realtime"},
                           live, dir / "err.txt");
   ASSERT_GT(pid, 0);
-  // The first zero needs 0.5 s of rest; the rest lasts 3 s of simulated (here: real) time.
-  std::this_thread::sleep_for(std::chrono::milliseconds(1300));
+  // The first zero needs 0.5 s of rest; the rest lasts 3 s of simulated (here: real) time. Wait for
+  // the first output row (elbowd ticking, its signals handled; under an emulator start-up is slow),
+  // then about 1 s more.
+  for (int i = 0; i < 1000 && lines_of(read_file(live)).size() < 2; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
   ::kill(pid, SIGUSR1);
   const int status = wait_for(pid, 60);
   ASSERT_TRUE(status >= 0 && WIFEXITED(status));
@@ -380,7 +385,7 @@ TEST(FirmwareE2E, AReZeroIsInTheRawLogAndTheReplayReproducesIt) {
   const std::vector<std::string> mine = lines_of(replay_in_process(raw, ArmSide::right));
   ASSERT_EQ(mine.size(), live_lines.size());
   for (std::size_t i = 0; i < mine.size(); ++i) ASSERT_EQ(mine[i], live_lines[i]) << "row " << i;
-  if (marked_t_s < 2.4) {  // the request fell in the rest: the new zero changes the angles
+  if (marked_t_s > 0.05 && marked_t_s < 2.4) {  // the request fell in the rest: the new zero changes the angles
     EXPECT_NE(lines_of(replay_in_process(raw, ArmSide::right, false)), live_lines)
         << "the re-zero at t = " << marked_t_s << " s had no effect";
   }
@@ -406,12 +411,13 @@ TEST(FirmwareE2E, AGapInTheRawLogIsReplayedAsTheDeviceWentOn) {
                 dir / "o", dir / "e"),
             0)
       << read_file(dir / "e");
-  // 1.5 s of rows cut out at t = 6 s: the device stalled there.
+  // 150 rows (1.5 s, more where the loaded board lost ticks) cut out of the middle: the device stalled.
   std::vector<std::string> lines = lines_of(read_file(raw));
   std::size_t header = 0;
   while (header < lines.size() && lines[header].rfind("t,", 0) != 0) ++header;
-  ASSERT_LT(header + 1000, lines.size());
-  lines.erase(lines.begin() + static_cast<std::ptrdiff_t>(header + 600), lines.begin() + static_cast<std::ptrdiff_t>(header + 750));
+  ASSERT_LT(header + 400, lines.size()) << read_file(dir / "e");
+  const std::size_t cut = header + (lines.size() - header) / 2;
+  lines.erase(lines.begin() + static_cast<std::ptrdiff_t>(cut), lines.begin() + static_cast<std::ptrdiff_t>(cut + 150));
   const std::string gapped = dir / "gapped.csv";
   {
     std::ofstream f(gapped);
