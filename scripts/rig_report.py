@@ -100,6 +100,17 @@ def lag_of(folder, name, key, summary_list):
     return 0.0, "none (0)"
 
 
+def truth_gaps_of(rec):
+    """The spans [s] in which the truth is interpolated, not measured (the .ref.json's
+    optical_gaps.spans_s: RING's optical gaps, slerped across); [] without them."""
+    ref = rec[:-len(".csv")] + ".ref.json"
+    if not os.path.exists(ref):
+        return []
+    with open(ref) as fh:
+        spans = ((json.load(fh).get("optical_gaps") or {}).get("spans_s")) or []
+    return [(float(a), float(b)) for a, b in spans]
+
+
 def rmse(errors):
     return math.sqrt(sum(e * e for e in errors) / len(errors)) if errors else None
 
@@ -118,6 +129,7 @@ def analyse(rec, summ, rows, lag_ms, args):
     tt, tf, tp = read_truth(rec)
     dof = 1 if all(abs(x) < 1e-9 for x in tp) else 2
     lag_s = lag_ms / 1000.0
+    gaps = truth_gaps_of(rec)
     rows = [r for r in rows if num(r.get("t")) is not None]
     t = [num(r["t"]) for r in rows]
     truth = [(interp(tt, tf, x - lag_s), interp(tt, tp, x - lag_s)) for x in t]
@@ -145,7 +157,8 @@ def analyse(rec, summ, rows, lag_ms, args):
         "truth_zero_deg": None,
         "flexion_rmse_deg": None, "flexion_sign": None, "pronation_rmse_deg": None, "pronation_sign": None,
         "pronation_given_share": (sum(1 for p in pro if p is not None) / len(rows)) if rows else None,
-        "q_rows": 0, "q_far_rows": 0, "q_far_share": None,
+        "q_rows": 0, "q_far_rows": 0, "q_far_share": None, "q_far_rows_in_truth_gaps": 0,
+        "truth_gap_s": sum(b - a for a, b in gaps),
         "fit_converged": bool((summ.get("fit") or {}).get("converged")),
         "final_state": summ.get("final_state"),
         "hold_shares": {k: n / len(rows) for k, n in collections.Counter(r["hold"] for r in rows).most_common()},
@@ -176,8 +189,15 @@ def analyse(rec, summ, rows, lag_ms, args):
         err = abs(flex[i] - res["flexion_sign"] * ref[i][0])
         if dof == 2 and pro[i] is not None:
             err = max(err, abs(pro[i] - res["pronation_sign"] * ref[i][1]))
+        # Where the truth is interpolated across an optical gap it is not a measurement: a far row
+        # there is counted on its own, not as a fault (the RMSE still includes every row).
+        in_gap = any(a <= t[i] - lag_s <= b for a, b in gaps)
         res["q_rows"] += 1
-        res["q_far_rows"] += err > args.far_deg
+        if err > args.far_deg:
+            if in_gap:
+                res["q_far_rows_in_truth_gaps"] += 1
+            else:
+                res["q_far_rows"] += 1
     res["q_far_share"] = res["q_far_rows"] / res["q_rows"] if res["q_rows"] else None
     return res
 
@@ -239,7 +259,9 @@ def print_report(results, params, folder):
       f"window of {params['zero_window_s']:g} s ending at the zero-pose time, compared up to sign per angle "
       f"((+)/(−): the better sign). Moving: truth rate over a {params['rate_span_s']:g} s central difference "
       f"above {params['rate_threshold_deg_s']:g}°/s in either angle. RMSE over every row with that angle. "
-      f"Confident rows: quality ≥ {params['quality']:g}; far: more than {params['far_deg']:g}° from the truth.\n")
+      f"Confident rows: quality ≥ {params['quality']:g}; far: more than {params['far_deg']:g}° from the truth "
+      f"(rows whose truth time lies in an optical gap of the `.ref.json`, where the truth is interpolated, "
+      f"are shown apart as \"in truth gaps\" and are not faults).\n")
     p("| recording | dof | lag [ms] | zero pose [s] | onset [s] | converged after onset [s] | moving [s] "
       "| angles in moving time | flexion RMSE [°] | pronation RMSE [°] | confident rows far | target |")
     p("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
@@ -249,6 +271,8 @@ def print_report(results, params, folder):
         else:
             pro = f(r["pronation_rmse_deg"], ".2f") + sign_str(r["pronation_sign"])
         far = f"{r['q_far_rows']} of {r['q_rows']}" if r["q_rows"] else "– (none)"
+        if r.get("q_far_rows_in_truth_gaps"):
+            far += f" (+{r['q_far_rows_in_truth_gaps']} in truth gaps)"
         fails = r["target_failures"]
         tgt = "no target" if fails is None else ("**pass**" if not fails else "fail")
         p(f"| {name[:-4]} | {r['dof']} | {r['lag_ms']:g} | {f(r['zero_pose_t_s'], '.2f')} "

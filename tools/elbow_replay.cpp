@@ -43,7 +43,7 @@ constexpr const char* kUsage =
     "usage: elbow-replay INPUT.csv [-o OUTPUT.csv] [--side left|right] [--heading 6d|9d|auto]\n"
     "                    [--json] [--quiet] [--summary-json FILE] [--startup-until-timeout]\n"
     "                    [--zero-at SECONDS] [--gyro-unit rad/s|deg/s] [--acc-unit m/s2|g]\n"
-    "                    [--time-unit s|ms|us] [--full-precision]\n"
+    "                    [--time-unit s|ms|us] [--full-precision] [--window-low-pass HZ]\n"
     "  INPUT.csv            recording CSV, '-' for stdin\n"
     "  -o OUTPUT.csv        write the output there instead of stdout (never overwrites)\n"
     "  --side left|right    arm side, selects the pronation sign (default right)\n"
@@ -56,6 +56,8 @@ constexpr const char* kUsage =
     "  --zero-at SECONDS    take the zero pose at this time of the recording (for recordings made\n"
     "                       without the still pose): averaged over what is still around it, else\n"
     "                       that single sample (default: the first still stretch of 0.5 s)\n"
+    "  --window-low-pass HZ the axis window's gyro low-pass cutoff (default 4; 0: off, the window\n"
+    "                       sees every sample as it is)\n"
     "  --startup-until-timeout  filters: keep the accelerometer start-up for its full 4 s even when a\n"
     "                       rest ends during it (the behaviour before it ended there; for comparison)\n"
     "  --gyro-unit rad/s|deg/s  unit of gyr1_*, gyr2_* (default rad/s)\n"
@@ -143,6 +145,7 @@ struct Options {
   std::string summary_json;  ///< empty: none
   bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();  ///< --zero-at [s]; NaN: automatic
+  double window_low_pass_hz = std::numeric_limits<double>::quiet_NaN();  ///< --window-low-pass [Hz]; NaN: default
   InputUnits units;  ///< --gyro-unit, --acc-unit, --time-unit
 };
 
@@ -207,6 +210,14 @@ int parse_args(int argc, char** argv, Options& opt) {
         return usage_error("--zero-at must be a finite time in seconds, not \"" + v + "\"");
       }
       opt.zero_at_t_s = t;
+    } else if (arg == "--window-low-pass") {
+      if (!value(v)) return usage_error("--window-low-pass needs a cutoff in Hz");
+      char* end = nullptr;
+      const double hz = std::strtod(v.c_str(), &end);
+      if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(hz) || hz < 0.0) {
+        return usage_error("--window-low-pass must be a cutoff in Hz >= 0 (0: off), not \"" + v + "\"");
+      }
+      opt.window_low_pass_hz = hz;
     } else if (is_unit_option(arg)) {  // --gyro-unit, --acc-unit, --time-unit (unit_options.hpp)
       std::string error;
       const bool has_value = value(v);
@@ -504,6 +515,7 @@ int Replay::run() {
   setup.heading = params_.heading;
   setup.startup_until_timeout = opt_.startup_until_timeout;
   setup.zero_at_t_s = opt_.zero_at_t_s;
+  setup.window_low_pass_hz = opt_.window_low_pass_hz;
   params_ = replay_tracker_params(setup);
   heading_label_ = setup.heading_set ? heading_name(heading_) : heading_param_name(params_);
   tracker_ = std::make_unique<ElbowTracker>(params_);
@@ -621,6 +633,12 @@ void Replay::print_summary() const {
   if (s.magnetometer_handover) {
     line("  magnetometers:    R's heading handed over at t = " + fmt("%.3f", s.magnetometer_handover_t_s) +
          " s (agreed with the constraint)");
+  }
+  if (s.window_low_pass_engaged) {
+    line("  soft tissue:      the sensors wobble on their segments (" +
+         fmt("%.1f", 100.0 * s.window_high_frequency_share) + " % of the gyro power above " +
+         fmt("%g", params_.window_low_pass_hz) + " Hz): the axis window low-passed from t = " +
+         fmt("%.3f", s.window_low_pass_engaged_t_s) + " s");
   }
   line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +
        (side_origin_ == "recording" ? " (from the raw log's comment)" : ""));

@@ -107,6 +107,18 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   return a;
 }
 
+/// The stepping window's low-pass decides when to engage; auto's magnetometer window follows it.
+WindowLowPassParams window_low_pass_params(const TrackerParams& p, bool decides) {
+  WindowLowPassParams w;
+  w.window_rate_hz = (1.0 / sample_period_s(p)) / window_decimation(p);
+  w.cutoff_hz = p.window_low_pass_hz;
+  w.span_s = p.window_low_pass_span_s;
+  w.engage_share = decides ? p.window_wobble_share : std::numeric_limits<double>::infinity();
+  if (!decides && !(p.window_wobble_share > 0.0)) w.engage_share = 0.0;  // both engaged from the start
+  w.share_time_s = p.window_wobble_time_s;
+  return w;
+}
+
 SingleAxisFitParams single_axis_params(const TrackerParams& p) {
   SingleAxisFitParams a;
   a.sample_rate_hz = 1.0 / sample_period_s(p);
@@ -125,7 +137,9 @@ BasicElbowTracker<kWindow>::BasicElbowTracker(const TrackerParams& params)
       estimator_heading_(axis_params(params, AxisHeadingMode::estimated)),
       single_axis_(single_axis_params(params)),
       stepping_decimator_(window_decimation(params)),
-      magnetometer_decimator_(window_decimation(params)) {
+      magnetometer_decimator_(window_decimation(params)),
+      stepping_low_pass_(window_low_pass_params(params, true)),
+      magnetometer_low_pass_(window_low_pass_params(params, false)) {
   const double tau = params_.carrying_smoothing_s > 0.0 ? params_.carrying_smoothing_s : 2.0;
   carrying_alpha_ = std::clamp(sample_period_s(params_) / tau, 0.0, 1.0);
   axis_alpha_ = params_.axis_smoothing_s > 0.0
@@ -222,7 +236,7 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   // Filters and what the window sees: the relative heading's choice of filters and heading.
   heading_.update(sample);
   // Window and axis step (paused while the constraint holds the heading in auto).
-  out.hold = step_axis_window();
+  out.hold = step_axis_window(sample.t_s);
   // R(1<-2) with its heading, from the window's delta (6d) or the monitor (9d, auto).
   const AxisFit fit = axis_fit();
   const RelativeOrientation relative = heading_.relative_orientation(sample, fit);
@@ -264,19 +278,33 @@ TrackerOutput BasicElbowTracker<kWindow>::skip_bad_sample(TrackerOutput out) {
 }
 
 template <int kWindow>
-HoldReason BasicElbowTracker<kWindow>::step_axis_window() {
+HoldReason BasicElbowTracker<kWindow>::step_axis_window(double t_s) {
   // While the constraint supplies the heading, the axes were converged on clean data and stay.
   if (heading_.window_paused()) {
     stepping_decimator_.restart();  // a group never spans the pause
+    stepping_low_pass_.restart();   // nor does the low-pass
     return HoldReason::field_disturbed;
   }
+  WindowSample group;
+  if (!stepping_decimator_.add(heading_.window_sample(), group)) return last_window_hold_;
   WindowSample w;
-  if (!stepping_decimator_.add(heading_.window_sample(), w)) return last_window_hold_;
+  const bool ready = stepping_low_pass_.add(group, w);
+  note_wobble(t_s);
+  if (!ready) return last_window_hold_;
   stepping_window().push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
   stepping_window().set_heading_corroborated(heading_.heading_corroborated());
   const AxisStepReport step = stepping_window().step();
   last_window_hold_ = step.updated ? HoldReason::none : step.hold;
   return last_window_hold_;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::note_wobble(double t_s) {
+  summary_.window_high_frequency_share = stepping_low_pass_.high_frequency_share();
+  if (summary_.window_low_pass_engaged || !stepping_low_pass_.engaged()) return;
+  magnetometer_low_pass_.engage();  // auto's other window, in step
+  summary_.window_low_pass_engaged = true;
+  summary_.window_low_pass_engaged_t_s = t_s;
 }
 
 template <int kWindow>
@@ -461,14 +489,18 @@ void BasicElbowTracker<kWindow>::write_angles(bool angles_ok, const ElbowAngles&
 template <int kWindow>
 void BasicElbowTracker<kWindow>::hand_over_heading(double t_s, const AxisFit& fit) {
   const HandoverStep step = heading_.update_handover(t_s, state_.state == TrackerState::tracking, fit);
+  WindowSample group;
   WindowSample w;
   if (!step.fill_magnetometer_window) {
     magnetometer_decimator_.restart();
-  } else if (magnetometer_decimator_.add(heading_.magnetometer_window_sample(), w)) {
+    magnetometer_low_pass_.restart();
+  } else if (magnetometer_decimator_.add(heading_.magnetometer_window_sample(), group) &&
+             magnetometer_low_pass_.add(group, w)) {
     estimator_fixed_.push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
   }
   if (!step.handed_over) return;
   stepping_decimator_.restart();  // the fixed-delta window steps from here, on whole groups
+  stepping_low_pass_.take_history_from(magnetometer_low_pass_);  // its low-pass goes on with the 9D history
   // The fixed-delta window (filled on the 9D filters) starts from the constraint's axes; the zero
   // pose, in the constraint's frame, is the true relative orientation and stays (locked).
   estimator_fixed_.start_from(estimator_heading_.flexion_axis(), estimator_heading_.pronation_axis());

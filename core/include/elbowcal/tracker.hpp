@@ -18,6 +18,7 @@
 #include "elbowcal/tracker_types.hpp"
 #include "elbowcal/types.hpp"
 #include "elbowcal/window_decimator.hpp"
+#include "elbowcal/window_low_pass.hpp"
 #include "elbowcal/zero_pose.hpp"
 
 namespace elbowcal {
@@ -42,6 +43,9 @@ struct TrackerSummary {
   uint64_t constraint_heading_ticks = 0;   ///< ticks whose R(1<-2) heading came from the constraint
   bool magnetometer_handover = false;      ///< auto: the start phase (6d) handed over to the magnetometers
   double magnetometer_handover_t_s = 0.0;  ///< when it did
+  bool window_low_pass_engaged = false;    ///< the sensors wobble: the axis window is low-passed
+  double window_low_pass_engaged_t_s = 0.0;///< since when
+  double window_high_frequency_share = 0.0;///< the gyro power above the low-pass cutoff, share of all [1]
 };
 
 /// Mutable tracker state beyond the components' own (fixed size).
@@ -120,7 +124,9 @@ class BasicElbowTracker {
   AxisEstimator& stepping_window() { return heading_.heading_estimated() ? estimator_heading_ : estimator_fixed_; }
   // The pipeline's stages, in the tick's order.
   TrackerOutput skip_bad_sample(TrackerOutput out);
-  HoldReason step_axis_window();
+  HoldReason step_axis_window(double t_s);
+  /// Soft tissue: records (and spreads to auto's other window) the low-pass's engagement.
+  void note_wobble(double t_s);
   AxisFit axis_fit() const;
   void update_zero_pose(const PairedSample& sample, const RelativeOrientation& relative);
   void apply_heading_to_zero_pose(double t_s, const RelativeOrientation& relative);
@@ -148,6 +154,8 @@ class BasicElbowTracker {
   SingleAxisFit single_axis_;        ///< one-axis motion: the axis the 2-DoF fit cannot give
   WindowDecimator stepping_decimator_;       ///< the stepping window's samples (high rates: averaged groups)
   WindowDecimator magnetometer_decimator_;   ///< auto's magnetometer-window fill, the same way
+  WindowLowPass stepping_low_pass_;          ///< the stepping window's rates, after the decimator
+  WindowLowPass magnetometer_low_pass_;      ///< auto's magnetometer-window fill, the same way
   HoldReason last_window_hold_ = HoldReason::window_filling;  ///< between a group's steps
   SingleAxisOutputState single_axis_out_;
   ElbowAngleDecomposer decomposer_;

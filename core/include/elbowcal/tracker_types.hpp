@@ -126,6 +126,17 @@ struct TrackerParams {
   /// and steps on those, so that its M samples span M / 100 s to M / 200 s whatever the rate [Hz],
   /// default 100 (125 Hz: every sample; 200 Hz: pairs; 400 Hz: groups of 4). WindowDecimator.
   double axis_window_rate_hz = 100.0;
+  /// Soft tissue: once the sensors wobble on their segments, the axis window's gyro rates are
+  /// low-passed (a linear-phase FIR, WindowLowPass) with this cutoff [Hz], default 5.5; 0: never.
+  double window_low_pass_hz = 5.5;
+  /// The low-pass's span [s], default 0.5: once engaged, the window lags by half of it.
+  double window_low_pass_span_s = 0.5;
+  /// It engages when the gyro power above the cutoff exceeds this share of all of it (moving
+  /// samples, both IMUs) [1], default 0.05 (rigid mounts: 0.01-2 %, foam and skin 10-22 %); 0:
+  /// engaged from the start.
+  double window_wobble_share = 0.05;
+  /// Averaging time of that share [s], default 4; the decision needs half of it of motion.
+  double window_wobble_time_s = 4.0;
   /// Heading estimated (6d, auto): the zero pose, averaged before delta was observable, takes the
   /// current delta until this long after convergence, then keeps it [s], default 10. Later changes
   /// of delta are drift of the filters' headings, which the zero must not follow.

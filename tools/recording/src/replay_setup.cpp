@@ -29,6 +29,7 @@ TrackerParams replay_tracker_params(const ReplayTrackerSetup& setup) {
   if (setup.heading_set) params.heading = setup.heading;
   if (setup.startup_until_timeout) params.filter.end_startup_at_rest_end = false;
   params.zero_at_t_s = setup.zero_at_t_s;
+  if (std::isfinite(setup.window_low_pass_hz)) params.window_low_pass_hz = setup.window_low_pass_hz;
   return params;
 }
 
@@ -90,6 +91,9 @@ void append_run_summary(JsonObject& j, const ElbowTracker& tracker, uint64_t rez
   j.integer("rezeros", rezeros);
   j.boolean("motion_started", s.motion_started);
   j.number_or_null("motion_onset_t_s", s.motion_started, s.motion_onset_t_s);
+  j.boolean("window_low_pass_engaged", s.window_low_pass_engaged);
+  j.number_or_null("window_low_pass_engaged_t_s", s.window_low_pass_engaged, s.window_low_pass_engaged_t_s);
+  j.number("window_high_frequency_share", s.window_high_frequency_share);
   j.boolean("converged", s.converged);
   j.number_or_null("converged_t_s", s.converged, s.converged_t_s);
   j.number_or_null("converged_after_onset_s", s.converged && s.motion_started,

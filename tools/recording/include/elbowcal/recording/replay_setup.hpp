@@ -41,6 +41,8 @@ struct ReplayTrackerSetup {
   HeadingMode heading = HeadingMode::automatic;
   bool startup_until_timeout = false;  ///< clears OrientationFilterParams::end_startup_at_rest_end
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();  ///< NaN: automatic zero pose
+  /// TrackerParams::window_low_pass_hz [Hz]; NaN: the tracker's default.
+  double window_low_pass_hz = std::numeric_limits<double>::quiet_NaN();
 };
 TrackerParams replay_tracker_params(const ReplayTrackerSetup& setup);
 
