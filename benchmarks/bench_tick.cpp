@@ -8,7 +8,7 @@
 //   build/host-release/benchmarks/bench_tick                      Google Benchmark, ns per tick
 //                                          (BM_Tick<M> 9D, BM_Tick6D<M> 6D, BM_TickStart<M> start)
 //   valgrind --tool=callgrind --instr-atstart=no build/host-release/benchmarks/bench_tick
-//     --callgrind 500 2000 [6d|9d|start]                            instructions per tick (M=500)
+//     --callgrind 500 2000 [6d|9d|start|start-soft]                 instructions per tick (M=500)
 // scripts/callgrind_tick.sh wraps the second form. Figures: docs/performance.md.
 #include <benchmark/benchmark.h>
 #include <valgrind/callgrind.h>
@@ -48,12 +48,15 @@ const std::vector<PairedSample>& recording(bool six_d) {
 
 constexpr std::size_t kWarmupTicks = 1500;  // zero pose taken, axes converged, tracking (9D: handed over)
 
-enum class Mode { nine_d, six_d, start_phase };
+/// start_soft: the start phase with the soft-tissue low-pass engaged from the start on both windows
+/// (the worst case: a wobbling wearer before the hand-over).
+enum class Mode { nine_d, six_d, start_phase, start_soft };
 
 /// auto's start phase for good: the hand-over needs an agreement that never ends.
 TrackerParams tracker_params(Mode mode) {
   TrackerParams p;
-  if (mode == Mode::start_phase) p.handover_agree_s = 1e9;
+  if (mode == Mode::start_phase || mode == Mode::start_soft) p.handover_agree_s = 1e9;
+  if (mode == Mode::start_soft) p.window_wobble_share = 0.0;
   return p;
 }
 
@@ -93,6 +96,11 @@ void BM_TickStart(benchmark::State& state) {
   BM_Tick<kWindow, Mode::start_phase>(state);
 }
 BENCHMARK(BM_TickStart<500>);
+template <int kWindow>
+void BM_TickStartSoft(benchmark::State& state) {
+  BM_Tick<kWindow, Mode::start_soft>(state);
+}
+BENCHMARK(BM_TickStartSoft<500>);
 
 /// Runs `ticks` ticks with callgrind instrumentation on, after the warm-up with it off.
 template <int kWindow>
@@ -126,8 +134,10 @@ int main(int argc, char** argv) {
       mode = Mode::six_d;
     } else if (argc == 5 && std::strcmp(argv[4], "start") == 0) {
       mode = Mode::start_phase;
+    } else if (argc == 5 && std::strcmp(argv[4], "start-soft") == 0) {
+      mode = Mode::start_soft;
     } else if (argc == 5 && std::strcmp(argv[4], "9d") != 0) {
-      std::fprintf(stderr, "bench_tick: --callgrind M N [6d|9d|start]\n");
+      std::fprintf(stderr, "bench_tick: --callgrind M N [6d|9d|start|start-soft]\n");
       return 2;
     }
     switch (window) {

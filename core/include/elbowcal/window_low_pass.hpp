@@ -72,7 +72,8 @@ class WindowLowPass {
   double coefficient(int n) const { return coefficient_[static_cast<std::size_t>(n)]; }
 
  private:
-  void measure_wobble(const WindowSample& middle, const Vec3& upper_filtered, const Vec3& fore_filtered);
+  /// The middle sample's rates and their filtered values, both IMUs.
+  void measure_wobble(const Vec3& upper, const Vec3& fore, const Vec3& upper_filtered, const Vec3& fore_filtered);
 
   static constexpr uint64_t kMeasureStride = 4;  ///< the wobble is measured on every 4th sample
 
@@ -84,8 +85,12 @@ class WindowLowPass {
   uint64_t moving_needed_ = 0;         ///< measured moving samples before a decision
   double moving_rate2_ = 0.09;         ///< [rad^2/s^2]
   std::array<double, kWindowLowPassMaxTaps> coefficient_{};
-  // History: ring_[head_] is the newest of count_ samples; index_ counts every sample added.
-  std::array<WindowSample, kWindowLowPassMaxTaps> ring_{};
+  // History: slot head_ holds the newest of count_ samples; index_ counts every sample added. The
+  // rates are kept twice (slots k and k + taps_), so the last taps_ of them are always contiguous:
+  // rates_[head_ + 1 .. head_ + taps_], oldest first, six values each (IMU1 xyz, IMU2 xyz).
+  std::array<std::array<double, 6>, 2 * kWindowLowPassMaxTaps> rates_{};
+  std::array<Quat, kWindowLowPassMaxTaps> q_upper_{};
+  std::array<Quat, kWindowLowPassMaxTaps> q_fore_{};
   int head_ = 0;
   int count_ = 0;
   uint64_t index_ = 0;
@@ -146,30 +151,44 @@ inline bool WindowLowPass::add(const WindowSample& sample, WindowSample& out) {
   }
   ++index_;
   head_ = (head_ + 1) % taps_;
-  ring_[static_cast<std::size_t>(head_)] = sample;
+  const std::array<double, 6> rates = {sample.gyr_upper_rad_s.x(), sample.gyr_upper_rad_s.y(),
+                                       sample.gyr_upper_rad_s.z(), sample.gyr_fore_rad_s.x(),
+                                       sample.gyr_fore_rad_s.y(),  sample.gyr_fore_rad_s.z()};
+  rates_[static_cast<std::size_t>(head_)] = rates;
+  rates_[static_cast<std::size_t>(head_ + taps_)] = rates;
+  q_upper_[static_cast<std::size_t>(head_)] = sample.q_upper;
+  q_fore_[static_cast<std::size_t>(head_)] = sample.q_fore;
   if (count_ < taps_) ++count_;
-  bool filtered_ready = false;
   // Not engaged, the filter runs only for the wobble measure, on every kMeasureStride-th sample.
-  const bool need_filter = engaged_ || (measures_ && index_ % kMeasureStride == 0);
-  if (count_ == taps_ && need_filter) {
-    // Oldest first: the taps are symmetric, the order fixes the bits.
-    Vec3 upper = Vec3::Zero();
-    Vec3 fore = Vec3::Zero();
-    int k = (head_ + 1) % taps_;
-    for (int n = 0; n < taps_; ++n) {
-      const WindowSample& s = ring_[static_cast<std::size_t>(k)];
-      upper += coefficient_[static_cast<std::size_t>(n)] * s.gyr_upper_rad_s;
-      fore += coefficient_[static_cast<std::size_t>(n)] * s.gyr_fore_rad_s;
-      k = (k + 1 == taps_) ? 0 : k + 1;
+  const bool measure = measures_ && index_ % kMeasureStride == 0;
+  bool filtered_ready = false;
+  if (count_ == taps_ && (engaged_ || measure)) {
+    // Symmetric taps: each pair of samples equally far from the middle shares one product. A fixed
+    // order of the sums fixes the bits.
+    const int middle = (taps_ - 1) / 2;
+    const std::array<double, 6>* window = &rates_[static_cast<std::size_t>(head_ + 1)];  // oldest first
+    std::array<double, 6> sum{};
+    for (int n = 0; n < middle; ++n) {
+      const double h = coefficient_[static_cast<std::size_t>(n)];
+      const std::array<double, 6>& early = window[n];
+      const std::array<double, 6>& late = window[taps_ - 1 - n];
+      for (std::size_t c = 0; c < 6; ++c) sum[c] += h * (early[c] + late[c]);
     }
-    const WindowSample& middle = ring_[static_cast<std::size_t>((head_ + 1 + (taps_ - 1) / 2) % taps_)];
-    if (measures_ && index_ % kMeasureStride == 0) measure_wobble(middle, upper, fore);
-    const uint64_t middle_index = index_ - static_cast<uint64_t>((taps_ - 1) / 2);
+    const std::array<double, 6>& centre = window[middle];
+    const double h_middle = coefficient_[static_cast<std::size_t>(middle)];
+    for (std::size_t c = 0; c < 6; ++c) sum[c] += h_middle * centre[c];
+    const Vec3 upper(sum[0], sum[1], sum[2]);
+    const Vec3 fore(sum[3], sum[4], sum[5]);
+    const std::size_t middle_slot = static_cast<std::size_t>((head_ + 1 + middle) % taps_);
+    if (measure) {
+      measure_wobble(Vec3(centre[0], centre[1], centre[2]), Vec3(centre[3], centre[4], centre[5]), upper, fore);
+    }
+    const uint64_t middle_index = index_ - static_cast<uint64_t>(middle);
     if (engaged_ && (!gave_unfiltered_ || middle_index > last_unfiltered_index_)) {
       out.gyr_upper_rad_s = upper;
       out.gyr_fore_rad_s = fore;
-      out.q_upper = middle.q_upper;
-      out.q_fore = middle.q_fore;
+      out.q_upper = q_upper_[middle_slot];
+      out.q_fore = q_fore_[middle_slot];
       filtered_ready = true;
     }
   }
@@ -180,12 +199,11 @@ inline bool WindowLowPass::add(const WindowSample& sample, WindowSample& out) {
   return true;
 }
 
-inline void WindowLowPass::measure_wobble(const WindowSample& middle, const Vec3& upper_filtered,
+inline void WindowLowPass::measure_wobble(const Vec3& upper, const Vec3& fore, const Vec3& upper_filtered,
                                           const Vec3& fore_filtered) {
-  const double all = middle.gyr_upper_rad_s.squaredNorm() + middle.gyr_fore_rad_s.squaredNorm();
+  const double all = upper.squaredNorm() + fore.squaredNorm();
   if (!(all > moving_rate2_)) return;
-  const double high =
-      (middle.gyr_upper_rad_s - upper_filtered).squaredNorm() + (middle.gyr_fore_rad_s - fore_filtered).squaredNorm();
+  const double high = (upper - upper_filtered).squaredNorm() + (fore - fore_filtered).squaredNorm();
   power_high_ += power_alpha_ * (high - power_high_);
   power_all_ += power_alpha_ * (all - power_all_);
   ++moving_samples_;
@@ -194,7 +212,9 @@ inline void WindowLowPass::measure_wobble(const WindowSample& middle, const Vec3
 }
 
 inline void WindowLowPass::take_history_from(const WindowLowPass& other) {
-  ring_ = other.ring_;
+  rates_ = other.rates_;
+  q_upper_ = other.q_upper_;
+  q_fore_ = other.q_fore_;
   head_ = other.head_;
   count_ = other.count_;
   index_ = other.index_;
