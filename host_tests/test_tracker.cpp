@@ -392,7 +392,7 @@ TEST(Tracker, AbsurdInputNeverProducesNaN) {
   }
 }
 
-TEST(Tracker, TickDoesNotAllocate) {
+void expect_ticks_do_not_allocate(const TrackerParams& params) {
   sim::SimParams p;
   p.seed = 61;
   p.duration_s = 25.0;
@@ -400,7 +400,7 @@ TEST(Tracker, TickDoesNotAllocate) {
   std::vector<PairedSample> samples;
   sim::SimSample s;
   while (simulator.next(s)) samples.push_back(s.imu);
-  auto tracker = std::make_unique<ElbowTracker>();
+  auto tracker = std::make_unique<ElbowTracker>(params);
   samples[700].upper.gyr_rad_s.x() = std::numeric_limits<double>::quiet_NaN();
   const test::AllocationCounter allocations;
   for (const auto& sample : samples) tracker->tick(sample);
@@ -409,6 +409,14 @@ TEST(Tracker, TickDoesNotAllocate) {
   EXPECT_EQ(allocations.count(), 0u) << "heap allocations on the tick path";
   EXPECT_TRUE(tracker->summary().converged);  // the ticks did real work
   EXPECT_TRUE(tracker->summary().magnetometer_handover);  // auto's start phase and its hand-over too
+}
+
+TEST(Tracker, TickDoesNotAllocate) { expect_ticks_do_not_allocate(TrackerParams{}); }
+
+TEST(Tracker, TickDoesNotAllocateWithTheSoftTissueLowPass) {
+  TrackerParams params;
+  params.window_wobble_share = 0.0;  // engaged from the start, on both windows, through the hand-over
+  expect_ticks_do_not_allocate(params);
 }
 
 }  // namespace
