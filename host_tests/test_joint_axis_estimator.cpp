@@ -453,6 +453,32 @@ TEST(JointAxisEstimatorDegenerate, GarbageRatesNeverProduceNaN) {
   }
 }
 
+TEST(JointAxisEstimatorDegenerate, ABadFitRestartsTheSearchSooner) {
+  // Rates no joint explains (independent random rotations): the residual ratio stays over the gate,
+  // so the search starts again after restart_bad_fit_after_steps, long before restart_after_steps.
+  auto restarts_within = [](int bad_fit_steps, int steps) {
+    std::mt19937_64 rng(112);
+    test::Normal g(0.0, 1.0);
+    JointAxisEstimatorParams p;
+    p.restart_bad_fit_after_steps = bad_fit_steps;
+    Estimator est(p);
+    for (int k = 0; k < steps; ++k) {
+      const Quat qu(elbowcal::test::draw4(g, rng).normalized());
+      const Quat qf(elbowcal::test::draw4(g, rng).normalized());
+      const Vec3 gyr_fore = elbowcal::test::draw3(g, rng);  // sequenced: the same order on every target
+      const Vec3 gyr_upper = elbowcal::test::draw3(g, rng);
+      est.push(2.0 * gyr_upper, 2.0 * gyr_fore, qu, qf);
+      est.step();
+    }
+    EXPECT_FALSE(est.converged());
+    EXPECT_GT(est.residual_ratio(), p.converged_residual_ratio_max);
+    return est.restarts();
+  };
+  EXPECT_EQ(JointAxisEstimatorParams{}.restart_bad_fit_after_steps, 500);
+  EXPECT_GE(restarts_within(500, 1400), 1u) << "restarted within 14 s of a bad fit";
+  EXPECT_EQ(restarts_within(1000000, 1400), 0u) << "without the rule: only after restart_after_steps";
+}
+
 TEST(JointAxisEstimatorApi, ResetForgetsEverything) {
   axis_synth::Config cfg;
   cfg.seed = 121;

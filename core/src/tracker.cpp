@@ -99,6 +99,7 @@ JointAxisEstimatorParams axis_params(const TrackerParams& p, AxisHeadingMode mod
   a.heading_corroborated_min_moving_samples = scaled(a.heading_corroborated_min_moving_samples, 10);
   a.converged_hold_steps = scaled(a.converged_hold_steps, 5);
   a.restart_after_steps = scaled(a.restart_after_steps, 100);
+  a.restart_bad_fit_after_steps = scaled(a.restart_bad_fit_after_steps, 50);
   a.restart_after_degenerate_ticks = scaled(a.restart_after_degenerate_ticks, 20);
   a.information_reference_steps = scaled(a.information_reference_steps, 100);
   // The formal std-devs fall as 1/sqrt(window samples): the gate means the same certainty at any

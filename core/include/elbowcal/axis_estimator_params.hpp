@@ -77,6 +77,9 @@ struct JointAxisEstimatorParams {
   int search_prune_steps = 4;
   /// Restart the multi-start search when not converged after this many steps [steps]; 1500.
   int restart_after_steps = 1500;
+  /// Sooner while the fit is bad (residual ratio over converged_residual_ratio_max): a search on the
+  /// first seconds of motion can settle in a wrong basin [steps]; default 500.
+  int restart_bad_fit_after_steps = 500;
   /// Restart the search after this many consecutive degenerate holds [ticks]; default 200.
   int restart_after_degenerate_ticks = 200;
   double lm_lambda_initial = 1e-2;  ///< initial LM damping, relative to diag(J^T J) [1]

@@ -584,7 +584,11 @@ class AxisStepPolicy {
       state_.converged = false;
       state_.converged_run = 0;
     }
-    if (!state_.converged && state_.steps_since_search >= params_.restart_after_steps) start_search(true);
+    if (!state_.converged && (state_.steps_since_search >= params_.restart_after_steps ||
+                              (state_.steps_since_search >= params_.restart_bad_fit_after_steps &&
+                               state_.residual_ratio > params_.converged_residual_ratio_max))) {
+      start_search(true);  // the current estimate is one of the starts: a restart cannot lose it
+    }
   }
 
   int heading_moving_samples_needed() const {
