@@ -43,6 +43,11 @@ constexpr const char* kUsage =
     "  --phase still|flexion-only|pronation-only:START:DURATION\n"
     "                           pause all motion, or the pronation, or the flexion, inside the window\n"
     "                           (smooth 1 s edges; after the start ramp); repeatable (max 4)\n"
+    "  --soft-tissue-deg A      wobbling mounts (soft tissue, foam): each sensor rocks on its segment by a\n"
+    "                           random rotation of RMS A deg per axis while the arm moves (default 0 = rigid;\n"
+    "                           at most 10); truth angles exclude it\n"
+    "  --soft-tissue-hz F       centre of the wobble's band, frequencies in [0.7F, 1.3F] Hz (default 10;\n"
+    "                           at most 100, and 1.3F below half of --rate)\n"
     "  -h, --help               this text\n";
 
 struct CliError {
@@ -233,6 +238,10 @@ Options parse(int argc, char** argv, bool& help) {
       p.noise.acc_noise_m_s2 = number(name, value(), 0.0, 100.0, false);
     } else if (name == "--speed") {
       p.motion.speed = number(name, value(), 0.0, 10.0, true);
+    } else if (name == "--soft-tissue-deg") {
+      p.soft_tissue.amplitude_deg = number(name, value(), 0.0, 10.0, false);
+    } else if (name == "--soft-tissue-hz") {
+      p.soft_tissue.centre_hz = number(name, value(), 0.0, 100.0, true);
     } else if (name == "--mag-disturbance") {
       if (p.mag_disturbance_count >= elbowcal::sim::kMaxMagDisturbances) {
         throw CliError{name + ": at most " + std::to_string(elbowcal::sim::kMaxMagDisturbances) + " disturbances"};
@@ -253,6 +262,17 @@ Options parse(int argc, char** argv, bool& help) {
   if (o.rest_given && o.params.rest_s > o.params.duration_s) {
     throw CliError{std::string("--rest ") + fmt("%g", o.params.rest_s) + " s is longer than --duration " +
                    fmt("%g", o.params.duration_s) + " s (the still zero pose is part of the recording)"};
+  }
+  const elbowcal::sim::SoftTissueParams& st = o.params.soft_tissue;
+  if (st.amplitude_deg > 0.0 && st.centre_hz * (1.0 + st.relative_bandwidth) >= 0.5 * o.params.rate_hz) {
+    std::string msg = "--soft-tissue-hz ";
+    msg += fmt("%g", st.centre_hz);
+    msg += ": the band reaches ";
+    msg += fmt("%g", st.centre_hz * (1.0 + st.relative_bandwidth));
+    msg += " Hz, not below half of --rate ";
+    msg += fmt("%g", o.params.rate_hz);
+    msg += " Hz (the samples would alias it)";
+    throw CliError{msg};
   }
   const std::string invalid = elbowcal::sim::validate(o.params);
   if (!invalid.empty()) throw CliError{"invalid parameters: " + invalid};
@@ -279,6 +299,15 @@ std::vector<std::string> header_comments(const SimParams& p, const ArmSimulator&
     const elbowcal::sim::MotionPhase& ph = p.motion.phases[i];
     c.push_back(std::string("phase=") + elbowcal::sim::to_string(ph.kind) + ":" + fmt("%g", ph.start_s) + ":" +
                 fmt("%g", ph.duration_s));
+  }
+  if (p.soft_tissue.amplitude_deg > 0.0) {  // only when on: rigid recordings keep their bytes
+    std::string line = "soft_tissue_deg=";
+    line += fmt("%g", p.soft_tissue.amplitude_deg);
+    line += " soft_tissue_hz=";
+    line += fmt("%g", p.soft_tissue.centre_hz);
+    line += " soft_tissue_relative_bandwidth=";
+    line += fmt("%g", p.soft_tissue.relative_bandwidth);
+    c.push_back(line);
   }
   c.push_back("zero_pose flexion_joint_deg=" + fmt("%.3f", sim.model().flexion_zero_rad * kDegPerRad) +
               " pronation_joint_deg=" + fmt("%.3f", sim.model().pronation_zero_rad * kDegPerRad));
@@ -355,6 +384,11 @@ int main(int argc, char** argv) {
     const MagDisturbance& d = p.mag_disturbances[i];
     std::fprintf(stderr, "  mag disturbance at %s: %g..%g s, %g deg about %s\n", elbowcal::sim::to_string(d.sensor),
                  d.start_s, d.start_s + d.duration_s, d.angle_deg, axis_name(d.axis_enu));
+  }
+  if (p.soft_tissue.amplitude_deg > 0.0) {
+    std::fprintf(stderr, "  soft tissue: %g deg RMS per axis, %g..%g Hz\n", p.soft_tissue.amplitude_deg,
+                 p.soft_tissue.centre_hz * (1.0 - p.soft_tissue.relative_bandwidth),
+                 p.soft_tissue.centre_hz * (1.0 + p.soft_tissue.relative_bandwidth));
   }
   for (std::size_t i = 0; i < p.motion.phase_count; ++i) {
     const elbowcal::sim::MotionPhase& ph = p.motion.phases[i];

@@ -1,6 +1,7 @@
 #include "elbowcal/sim/arm_simulator.hpp"
 
 #include <cmath>
+#include <initializer_list>
 #include <sstream>
 
 #include "elbowcal/portable_math.hpp"
@@ -77,6 +78,67 @@ MultiSine draw_multisine(Rng& rng, std::size_t terms, double amplitude, double f
   return m;
 }
 
+// Sum of kSoftTissueTerms sines with frequencies in [freq_min_hz, freq_max_hz] and RMS over time `rms`:
+// distinct frequencies give RMS^2 = sum a_k^2 / 2, so the weights are normalised in the 2-norm.
+MultiSine draw_band_multisine(Rng& rng, double rms, double freq_min_hz, double freq_max_hz) {
+  static_assert(kSoftTissueTerms <= MultiSine::kMaxTerms, "MultiSine holds the soft-tissue terms");
+  MultiSine m;
+  m.terms = kSoftTissueTerms;
+  double sum_sq = 0.0;
+  for (std::size_t k = 0; k < m.terms; ++k) {
+    m.amplitude[k] = rng.uniform(0.3, 1.0);
+    sum_sq += m.amplitude[k] * m.amplitude[k];
+    m.freq_hz[k] = rng.uniform(freq_min_hz, freq_max_hz);
+    m.phase_rad[k] = rng.uniform(0.0, 2.0 * kPi);
+  }
+  const double scale = std::sqrt(2.0) * rms / std::sqrt(sum_sq);
+  for (std::size_t k = 0; k < m.terms; ++k) m.amplitude[k] *= scale;
+  return m;
+}
+
+// A sensor's soft-tissue rotation W = exp([theta]x) and its body rate J_r(theta) theta' (the right
+// Jacobian: W^T dW/dt = [J_r theta']x), J_r = I - b [theta]x + c [theta]x^2.
+struct Wobble {
+  Mat3 rotation = Mat3::Identity();
+  Vec3 rate_rad_s = Vec3::Zero();
+};
+
+Wobble wobble_of(const Vec3& theta, const Vec3& theta_rate) {
+  const double x2 = scalar::dot(theta, theta);
+  const double x = std::sqrt(x2);
+  double a = 0.0;  // sin x / x
+  double b = 0.0;  // (1 - cos x) / x^2
+  double c = 0.0;  // (x - sin x) / x^3
+  if (x < 1e-2) {
+    // Series: the closed forms cancel catastrophically near 0; next terms < 3e-16 here.
+    a = 1.0 - x2 / 6.0 + x2 * x2 / 120.0;
+    b = 0.5 - x2 / 24.0 + x2 * x2 / 720.0;
+    c = 1.0 / 6.0 - x2 / 120.0 + x2 * x2 / 5040.0;
+  } else {
+    double s = 0.0;
+    double co = 0.0;
+    portable_sincos_sim(x, s, co);
+    a = s / x;
+    b = (1.0 - co) / x2;
+    c = (x - s) / (x2 * x);
+  }
+  Wobble w;
+  // R = I + a K + b K^2 with K^2 = theta theta^T - x^2 I.
+  const double diag = 1.0 - b * x2;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) w.rotation(i, j) = b * theta[i] * theta[j] + (i == j ? diag : 0.0);
+  }
+  w.rotation(0, 1) -= a * theta[2];
+  w.rotation(1, 0) += a * theta[2];
+  w.rotation(0, 2) += a * theta[1];
+  w.rotation(2, 0) -= a * theta[1];
+  w.rotation(1, 2) -= a * theta[0];
+  w.rotation(2, 1) += a * theta[0];
+  const Vec3 k_rate = scalar::cross(theta, theta_rate);
+  w.rate_rad_s = theta_rate - b * k_rate + c * scalar::cross(theta, k_rate);
+  return w;
+}
+
 Vec3 perpendicular_offset(Rng& rng, const Vec3& bone_axis, double radius_m) {
   const Vec3 helper = std::abs(bone_axis.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ();
   const Vec3 p1 = scalar::normalized(scalar::cross(bone_axis, helper));
@@ -116,6 +178,20 @@ std::string validate(const SimParams& p) {
     err << "earth_field_uT must be finite and non-zero";
   } else if (p.mag_disturbance_count > kMaxMagDisturbances) {
     err << "at most " << kMaxMagDisturbances << " magnetic disturbances, got " << p.mag_disturbance_count;
+  } else if (!std::isfinite(p.soft_tissue.amplitude_deg) || p.soft_tissue.amplitude_deg < 0.0 ||
+             p.soft_tissue.amplitude_deg > 10.0) {
+    err << "soft_tissue.amplitude_deg must be in [0, 10] deg, got " << p.soft_tissue.amplitude_deg;
+  } else if (!std::isfinite(p.soft_tissue.centre_hz) || p.soft_tissue.centre_hz <= 0.0 ||
+             p.soft_tissue.centre_hz > 100.0) {
+    err << "soft_tissue.centre_hz must be in (0, 100] Hz, got " << p.soft_tissue.centre_hz;
+  } else if (!std::isfinite(p.soft_tissue.relative_bandwidth) || p.soft_tissue.relative_bandwidth < 0.0 ||
+             p.soft_tissue.relative_bandwidth > 0.9) {
+    err << "soft_tissue.relative_bandwidth must be in [0, 0.9], got " << p.soft_tissue.relative_bandwidth;
+  } else if (p.soft_tissue.amplitude_deg > 0.0 &&
+             p.soft_tissue.centre_hz * (1.0 + p.soft_tissue.relative_bandwidth) >= 0.5 * p.rate_hz) {
+    // The samples of next() would alias the wobble.
+    err << "soft_tissue band up to " << p.soft_tissue.centre_hz * (1.0 + p.soft_tissue.relative_bandwidth)
+        << " Hz must stay below half of rate_hz (" << 0.5 * p.rate_hz << " Hz)";
   } else if (!std::isfinite(p.motion.speed) || p.motion.speed <= 0.0 || p.motion.speed > 10.0) {
     err << "motion.speed must be in (0, 10], got " << p.motion.speed;
   } else if (!finite_pos(p.motion.ramp_s)) {
@@ -191,6 +267,8 @@ struct ArmSimulator::Pose {
   Vec3 imu2_position_m = Vec3::Zero();       // ENU
   Vec3 imu1_accel_m_s2 = Vec3::Zero();       // linear acceleration, ENU
   Vec3 imu2_accel_m_s2 = Vec3::Zero();       // linear acceleration, ENU
+  Vec3 imu1_wobble_rad = Vec3::Zero();       // soft-tissue rotation vector, S1
+  Vec3 imu2_wobble_rad = Vec3::Zero();       // soft-tissue rotation vector, S2
   double flexion_offset_rad = 0.0;           // theta_f - zero
   double pronation_offset_rad = 0.0;         // theta_p - zero
   bool still = false;                        // no coordinate moves
@@ -244,6 +322,17 @@ ArmSimulator::ArmSimulator(const SimParams& params)
   for (int i = 0; i < 3; ++i) {
     const double amp = i == 2 ? 0.4 * m.trunk_sway_m : m.trunk_sway_m;
     model_.trunk_sway[i] = draw_multisine(rng, 2, amp, m.trunk_sway_freq_min_hz, m.trunk_sway_freq_max_hz);
+  }
+
+  // Soft tissue from a stream of its own, drawn whatever the amplitude: the other streams, and so every
+  // rigid recording, stay as they were; amplitude only scales one fixed wobble shape.
+  Rng wobble_rng(mix_seed(params.seed, 3));
+  const SoftTissueParams& st = params_.soft_tissue;
+  const double wobble_rms_rad = st.amplitude_deg * kRadPerDeg;
+  const double wobble_lo_hz = st.centre_hz * (1.0 - st.relative_bandwidth);
+  const double wobble_hi_hz = st.centre_hz * (1.0 + st.relative_bandwidth);
+  for (std::array<MultiSine, 3>* axes : {&model_.wobble_upper, &model_.wobble_fore}) {
+    for (MultiSine& axis : *axes) axis = draw_band_multisine(wobble_rng, wobble_rms_rad, wobble_lo_hz, wobble_hi_hz);
   }
 
   if (valid_) {
@@ -347,6 +436,38 @@ ArmSimulator::Pose ArmSimulator::pose_at(double t_s) const {
   pose.imu1_rate_rad_s = scalar::mul_transposed(imu1_to_upper, upper_arm.body_rate);
   pose.imu2_rate_rad_s = scalar::mul_transposed(imu2_to_fore, forearm.body_rate);
 
+  // Soft tissue: R(seg<-S) = M W(t), W rotating about axes fixed in the sensor, so R(E<-S) gains W on the
+  // right and the rate becomes W^T (M^T w_seg) + J_r theta'. The sensor rotates about its own origin:
+  // the wobble's translation (a pivot offset h adds about h theta'' of acceleration) is not modelled, and
+  // the accelerometer sees the segment point's specific force rotated by W (physical_at). Off: the rigid
+  // expressions above stay untouched, bit for bit.
+  if (params_.soft_tissue.amplitude_deg > 0.0) {
+    // Gate: the start ramp times (1 - window) of each still phase, with its rate (product rule).
+    double gate = ramp.value;
+    double gate_rate = ramp.rate;
+    for (std::size_t i = 0; i < m.phase_count && i < kMaxMotionPhases; ++i) {
+      const MotionPhase& ph = m.phases[i];
+      if (ph.kind != PhaseKind::still) continue;
+      const Scalar3 window = smooth_window_integral(t_s, ph.start_s, ph.duration_s, ph.edge_s);
+      gate_rate = gate_rate * (1.0 - window.rate) - gate * window.accel;
+      gate *= 1.0 - window.rate;
+    }
+    auto apply = [&](const std::array<MultiSine, 3>& axes, Mat3& sensor_to_enu, Vec3& rate_rad_s, Vec3& theta) {
+      if (gate == 0.0 && gate_rate == 0.0) return;  // rest or still: exactly rigid
+      Vec3 theta_rate;
+      for (int i = 0; i < 3; ++i) {
+        const Scalar3 v = axes[i].at(t_s, 1.0);  // tissue frequency, not scaled by the motion speed
+        theta[i] = gate * v.value;
+        theta_rate[i] = gate_rate * v.value + gate * v.rate;
+      }
+      const Wobble w = wobble_of(theta, theta_rate);
+      sensor_to_enu = scalar::mul(sensor_to_enu, w.rotation);
+      rate_rad_s = Vec3(scalar::mul_transposed(w.rotation, rate_rad_s) + w.rate_rad_s);
+    };
+    apply(model_.wobble_upper, pose.imu1_to_enu, pose.imu1_rate_rad_s, pose.imu1_wobble_rad);
+    apply(model_.wobble_fore, pose.imu2_to_enu, pose.imu2_rate_rad_s, pose.imu2_wobble_rad);
+  }
+
   // Positions: the trunk sways, the shoulder sits on a circle around the trunk's vertical axis.
   Vec3 trunk = model_.trunk_centre_m;
   Vec3 trunk_accel = Vec3::Zero();
@@ -408,6 +529,8 @@ PhysicalState ArmSimulator::physical_at(double t_s) const {
   st.fore.acc_m_s2 = scalar::mul_transposed(pose.imu2_to_enu, Vec3(pose.imu2_accel_m_s2 + gravity_up));
   st.upper.position_m = pose.imu1_position_m;
   st.fore.position_m = pose.imu2_position_m;
+  st.upper.wobble_rad = pose.imu1_wobble_rad;
+  st.fore.wobble_rad = pose.imu2_wobble_rad;
   st.upper.mag_uT = scalar::mul_transposed(pose.imu1_to_enu, field_at(Sensor::upper, t_s, st.upper.mag_disturbance_deg));
   st.fore.mag_uT = scalar::mul_transposed(pose.imu2_to_enu, field_at(Sensor::fore, t_s, st.fore.mag_disturbance_deg));
 

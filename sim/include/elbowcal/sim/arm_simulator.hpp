@@ -99,6 +99,21 @@ struct MotionParams {
 
 constexpr std::size_t kMaxMagDisturbances = 4;
 
+/// Soft-tissue (wobbling mount) artefact: each sensor rocks on its segment by a small rotation W(t),
+/// R(segment<-sensor) = mounting * W(t), W = exp([theta]x) with theta (in the sensor frame) a sum of
+/// kSoftTissueTerms sines per axis, frequencies uniform in centre_hz * [1 - rel, 1 + rel], random phases
+/// and weights from a stream of its own (independent per IMU and axis). The wobble is excited by motion:
+/// it fades in with the start ramp, is zero in the rest and in still phases. --speed does not scale it
+/// (a property of the tissue). Truth angles and truth axes are the joint's: they exclude the wobble.
+struct SoftTissueParams {
+  double amplitude_deg = 0.0;         ///< RMS of each rotation-vector component while moving [deg]; 0 = rigid (off)
+  double centre_hz = 10.0;            ///< centre of the wobble's frequency band [Hz]
+  double relative_bandwidth = 0.3;    ///< frequencies drawn in centre_hz * [1 - this, 1 + this] [1], in [0, 0.9]
+};
+
+/// Sines per axis of the soft-tissue wobble.
+constexpr std::size_t kSoftTissueTerms = 4;
+
 struct SimParams {
   uint64_t seed = 1;                 ///< every random draw derives from it
   double duration_s = 40.0;          ///< recording length [s]
@@ -112,6 +127,7 @@ struct SimParams {
   std::size_t mag_disturbance_count = 0;  ///< used entries of mag_disturbances
   MotionParams motion;
   ArmGeometry geometry;
+  SoftTissueParams soft_tissue;      ///< wobbling mounts; default off (rigid)
 };
 
 /// Empty when the parameters are usable, else a one-line reason naming the field.
@@ -124,6 +140,7 @@ struct SensorTruth {
   Vec3 acc_m_s2 = Vec3::Zero();         ///< specific force R^T (a + g z) in the sensor frame [m/s^2]
   Vec3 mag_uT = Vec3::Zero();           ///< magnetic field in the sensor frame incl. disturbance [uT]
   Vec3 position_m = Vec3::Zero();       ///< sensor position in ENU [m]
+  Vec3 wobble_rad = Vec3::Zero();       ///< soft-tissue rotation vector theta, R(seg<-S) = M exp([theta]x), S [rad]
   double mag_disturbance_deg = 0.0;     ///< current rotation of the field at this sensor [deg]
 };
 
@@ -163,6 +180,8 @@ struct ArmModel {
   std::array<MultiSine, 3> shoulder;       ///< shoulder angles minus zero [rad]
   MultiSine heading;                       ///< heading minus zero [rad]
   std::array<MultiSine, 3> trunk_sway;     ///< trunk reference point offset, ENU [m]
+  std::array<MultiSine, 3> wobble_upper;   ///< IMU1 soft-tissue rotation vector before gating, S1 [rad]
+  std::array<MultiSine, 3> wobble_fore;    ///< IMU2 soft-tissue rotation vector before gating, S2 [rad]
 };
 
 class ArmSimulator {
