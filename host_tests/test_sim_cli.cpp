@@ -141,6 +141,13 @@ TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
       {"-o " + path("x.csv") + " --phase still:10:5 --phase flexion-only:12:5", "overlap"},
       {"-o " + path("x.csv") + " --duration 4 --rest 5", "--rest 5 s is longer than --duration 4 s"},
       {"-o " + path("x.csv") + " --rest 50", "--rest 50 s is longer than --duration 40 s"},
+      {"-o " + path("x.csv") + " --soft-tissue-deg -1", "--soft-tissue-deg: expected a number in [0, 10], got '-1'"},
+      {"-o " + path("x.csv") + " --soft-tissue-deg 12", "--soft-tissue-deg: expected a number in [0, 10], got '12'"},
+      {"-o " + path("x.csv") + " --soft-tissue-deg two", "got 'two'"},
+      {"-o " + path("x.csv") + " --soft-tissue-hz 0", "--soft-tissue-hz: expected a number in (0, 100], got '0'"},
+      {"-o " + path("x.csv") + " --soft-tissue-hz inf", "--soft-tissue-hz: expected a number in (0, 100], got 'inf'"},
+      {"-o " + path("x.csv") + " --soft-tissue-deg 2 --soft-tissue-hz 40",
+       "--soft-tissue-hz 40: the band reaches 52 Hz, not below half of --rate 100 Hz"},
   };
   for (const Case& c : cases) {
     EXPECT_EQ(run(c.args), 2) << c.args;
@@ -149,6 +156,8 @@ TEST_F(SimCliTest, BadOptionsGiveClearErrors) {
   }
   EXPECT_EQ(run("--help"), 0);
   EXPECT_NE(slurp(path("stdout")).find("--mag-disturbance"), std::string::npos);
+  EXPECT_NE(slurp(path("stdout")).find("--soft-tissue-deg"), std::string::npos);
+  EXPECT_NE(slurp(path("stdout")).find("--soft-tissue-hz"), std::string::npos);
 }
 
 TEST_F(SimCliTest, RestAsLongAsTheDurationIsAccepted) {
@@ -211,6 +220,23 @@ TEST_F(SimCliTest, PhasesAreRecordedInTheHeader) {
   EXPECT_NE(text.find("# phase=still:8:4"), std::string::npos);
   EXPECT_NE(text.find("# phase=flexion-only:15:6"), std::string::npos);
   EXPECT_NE(err().find("phase still: 8..12 s"), std::string::npos) << err();
+}
+
+// The soft-tissue option is recorded in the header and the summary when on; off (also an explicit
+// --soft-tissue-deg 0 with another frequency) the recording is byte-identical to the default one.
+TEST_F(SimCliTest, SoftTissueIsRecordedAndOffChangesNothing) {
+  ASSERT_EQ(run("-o " + path("w.csv") + " --duration 8 --seed 3 --soft-tissue-deg 1.5 --soft-tissue-hz=12"), 0)
+      << err();
+  const std::string wobbly = slurp(path("w.csv"));
+  EXPECT_NE(wobbly.find("# soft_tissue_deg=1.5 soft_tissue_hz=12 soft_tissue_relative_bandwidth=0.3"),
+            std::string::npos);
+  EXPECT_NE(err().find("soft tissue: 1.5 deg RMS per axis, 8.4..15.6 Hz"), std::string::npos) << err();
+  ASSERT_EQ(run("-o " + path("r.csv") + " --duration 8 --seed 3"), 0) << err();
+  ASSERT_EQ(run("-o " + path("o.csv") + " --duration 8 --seed 3 --soft-tissue-deg 0 --soft-tissue-hz 30"), 0) << err();
+  const std::string rigid = slurp(path("r.csv"));
+  EXPECT_EQ(slurp(path("o.csv")), rigid);
+  EXPECT_EQ(rigid.find("soft_tissue"), std::string::npos);
+  EXPECT_NE(wobbly, rigid);
 }
 
 }  // namespace
