@@ -2,7 +2,8 @@
 // arm, IMU2 to the forearm, each at a uniformly random orientation. The elbow has a flexion axis fixed
 // in the upper arm and a pronation axis fixed in the forearm, each tilted randomly from the anatomical
 // direction. The wearer rests in a zero pose, then both joint axes move near 1 Hz while the whole arm
-// moves slowly in earth. OS-free: no files, no printing; deterministic from the seed.
+// moves slowly in earth. Optionally each sensor wobbles on its segment (SoftTissueParams, default off).
+// OS-free: no files, no printing; deterministic from the seed.
 //
 // Two ways to read it:
 //  - physical_at(t): the noise-free physical truth at any time (angular rates, specific forces,
