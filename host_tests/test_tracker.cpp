@@ -253,6 +253,52 @@ TEST(Tracker, SixDimensionalHeadingFromTheConstraint) {
   }
 }
 
+TEST(Tracker, WobblingMountsConvergeThroughTheWindowLowPass) {
+  // Soft tissue: each sensor wobbles on its segment (0.5 deg RMS per axis, 8-13 Hz; about a tenth of
+  // the gyro power, RING's foam has a fifth). Without the low-pass the fit never converges (residual
+  // ratio ~0.2); with it (engaged by the wobble) the angles are within the 6D figures' reach.
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE(seed);
+    sim::SimParams p;
+    p.seed = seed;
+    p.duration_s = 40.0;
+    p.mag_enabled = false;
+    p.soft_tissue.amplitude_deg = 0.5;
+    p.soft_tissue.centre_hz = 10.0;
+    const RunResult r = run(p);
+    ASSERT_TRUE(r.summary.window_low_pass_engaged);
+    EXPECT_GT(r.summary.window_high_frequency_share, 0.05);
+    EXPECT_LT(r.summary.window_low_pass_engaged_t_s, p.rest_s + 3.0) << "decided within 3 s of motion";
+    ASSERT_TRUE(r.summary.converged);
+    EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, 12.0);
+    for (const auto& o : r.outputs) expect_no_nan(o);
+    double flexion_rmse = 0.0, pronation_rmse = 0.0;
+    angle_rmse(r, r.summary.converged_t_s + 5.0, flexion_rmse, pronation_rmse);
+    EXPECT_LT(flexion_rmse, 2.0);
+    EXPECT_LT(pronation_rmse, 2.5);
+    TrackerParams off;
+    off.window_low_pass_hz = 0.0;
+    const RunResult unfiltered = run(p, off);
+    EXPECT_FALSE(unfiltered.summary.window_low_pass_engaged);
+    EXPECT_FALSE(unfiltered.summary.converged) << "the wobble keeps the unfiltered fit from converging";
+  }
+  // Rigid mounts (the same seeds) never engage it: the output is the low-pass-off output, bit for bit.
+  sim::SimParams rigid;
+  rigid.seed = 1;
+  rigid.duration_s = 20.0;
+  const RunResult with = run(rigid);
+  TrackerParams off;
+  off.window_low_pass_hz = 0.0;
+  const RunResult without = run(rigid, off);
+  EXPECT_FALSE(with.summary.window_low_pass_engaged);
+  EXPECT_LT(with.summary.window_high_frequency_share, 0.02);
+  ASSERT_EQ(with.outputs.size(), without.outputs.size());
+  for (std::size_t i = 0; i < with.outputs.size(); ++i) {
+    ASSERT_EQ(with.outputs[i].flexion_deg, without.outputs[i].flexion_deg) << i;
+    ASSERT_EQ(with.outputs[i].pronation_deg, without.outputs[i].pronation_deg) << i;
+  }
+}
+
 TEST(Tracker, SixDimensionalAxesWithinTwoDegreesByFiveSecondsAndNeverConfidentlyWrong) {
   // Issue 6: the output axes stay within 2 deg of the truth from 5 s after motion onset, and no
   // tracking row shows an axis more than 2.5 deg off. Seeds 12 and 18 at speed 1 fitted the flexion
