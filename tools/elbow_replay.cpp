@@ -635,10 +635,15 @@ void Replay::print_summary() const {
          " s (agreed with the constraint)");
   }
   if (s.window_low_pass_engaged) {
-    line("  soft tissue:      the sensors wobble on their segments (" +
-         fmt("%.1f", 100.0 * s.window_high_frequency_share) + " % of the gyro power above " +
-         fmt("%g", params_.window_low_pass_hz) + " Hz): the axis window low-passed from t = " +
-         fmt("%.3f", s.window_low_pass_engaged_t_s) + " s");
+    // Appended piecewise: GCC 12's -O3 -Wrestrict misfires on "literal" + std::string (aarch64).
+    std::string soft = "  soft tissue:      the sensors wobble on their segments (";
+    soft += fmt("%.1f", 100.0 * s.window_high_frequency_share);
+    soft += " % of the gyro power above ";
+    soft += fmt("%g", params_.window_low_pass_hz);
+    soft += " Hz): the axis window low-passed from t = ";
+    soft += fmt("%.3f", s.window_low_pass_engaged_t_s);
+    soft += " s";
+    line(soft);
   }
   line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +
        (side_origin_ == "recording" ? " (from the raw log's comment)" : ""));
