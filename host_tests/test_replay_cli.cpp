@@ -420,6 +420,35 @@ TEST_F(ReplayCli, ZeroAtTakesTheZeroPoseAtTheGivenTime) {
   EXPECT_NE(r.err.find("not taken: --zero-at 70.000 s is past the recording's end"), std::string::npos) << r.err;
 }
 
+TEST_F(ReplayCli, SoftTissueLowPassIsReportedAndCanBeSwitchedOff) {
+  // elbow-sim's wobbling mounts (0.5 deg at 10 Hz): the low-pass engages and the summary says so; with
+  // --window-low-pass 0 it never does, and the fit does not converge.
+  const std::string sim = ELBOWCAL_BINARY_DIR "/tools/elbow-sim";
+  if (!fs::exists(sim)) GTEST_SKIP() << "elbow-sim not built";
+  const fs::path rec = dir_ / "wobble.csv";
+  const std::string make = elbowcal::test::emulator_prefix() + q(sim) + " -o " + q(rec) +
+                           " --seed 2 --duration 25 --no-mag --soft-tissue-deg 0.5 >/dev/null 2>&1";
+  ASSERT_EQ(std::system(make.c_str()), 0);
+  Result r = run(q(rec) + " -o " + q(dir_ / "on.csv") + " --summary-json " + q(dir_ / "on.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("soft tissue:      the sensors wobble on their segments ("), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("Hz): the axis window low-passed from t = "), std::string::npos) << r.err;
+  const std::string on = read_file(dir_ / "on.json");
+  EXPECT_NE(on.find("\"window_low_pass_engaged\":true"), std::string::npos) << on;
+  EXPECT_NE(on.find("\"converged\":true"), std::string::npos) << on;
+  r = run(q(rec) + " -o " + q(dir_ / "off.csv") + " --summary-json " + q(dir_ / "off.json") + " --window-low-pass 0");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("soft tissue:"), std::string::npos) << r.err;
+  const std::string off = read_file(dir_ / "off.json");
+  EXPECT_NE(off.find("\"window_low_pass_engaged\":false"), std::string::npos) << off;
+  EXPECT_NE(off.find("\"converged\":false"), std::string::npos) << off;
+  for (const char* bad : {" --window-low-pass", " --window-low-pass -1", " --window-low-pass fast", " --window-low-pass nan"}) {
+    const Result u = run(q(rec) + " -o " + q(dir_ / "bad.csv") + bad);
+    EXPECT_EQ(u.exit_code, 2) << bad;
+    EXPECT_NE(u.err.find("--window-low-pass"), std::string::npos) << u.err;
+  }
+}
+
 TEST_F(ReplayCli, SampleRateIsTheMedianTimeDifference) {
   // 285.714 Hz (BROAD's rate) with two dropped samples in the first rows: the median ignores them and
   // the rate is not snapped to a whole number.
