@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "elbowcal/sim/arm_simulator.hpp"
+#include "test_sim_params.hpp"
 #include "test_emulator.hpp"
 #include "test_portable_inputs.hpp"
 
@@ -16,16 +17,7 @@ namespace {
 using namespace elbowcal;
 using namespace elbowcal::sim;
 
-SimParams noise_free(uint64_t seed, double duration_s = 20.0) {
-  SimParams p;
-  p.seed = seed;
-  p.duration_s = duration_s;
-  p.noise.gyro_noise_rad_s = 0.0;
-  p.noise.gyro_bias_max_rad_s = 0.0;
-  p.noise.acc_noise_m_s2 = 0.0;
-  p.noise.mag_noise_uT = 0.0;
-  return p;
-}
+using test::noise_free;
 
 bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(double) * 3) == 0; }
 

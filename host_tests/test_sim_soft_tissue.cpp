@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "elbowcal/sim/arm_simulator.hpp"
+#include "test_sim_params.hpp"
 #include "test_emulator.hpp"
 
 namespace {
@@ -18,16 +19,7 @@ namespace {
 using namespace elbowcal;
 using namespace elbowcal::sim;
 
-SimParams noise_free(uint64_t seed, double duration_s) {
-  SimParams p;
-  p.seed = seed;
-  p.duration_s = duration_s;
-  p.noise.gyro_noise_rad_s = 0.0;
-  p.noise.gyro_bias_max_rad_s = 0.0;
-  p.noise.acc_noise_m_s2 = 0.0;
-  p.noise.mag_noise_uT = 0.0;
-  return p;
-}
+using test::noise_free;
 
 SimParams with_wobble(SimParams p, double amplitude_deg, double centre_hz = 10.0) {
   p.soft_tissue.amplitude_deg = amplitude_deg;
