@@ -227,6 +227,9 @@ def main():
     p("## What limits convergence\n")
     if fit:
         rg, sg = fit.get("residual_ratio_gate"), fit.get("axis_std_gate_deg")
+        # The gates are products of scaled parameters (0.49999999999995026): print them as set.
+        rg = None if rg is None else float(f"{rg:.6g}")
+        sg = None if sg is None else float(f"{sg:.6g}")
         sz, rz = fit.get("quality_axis_std_zero_deg"), fit.get("quality_residual_ratio_zero")
         te = fit.get("ticks_with_estimate") or 0
         p("| figure | final | mean over the run | convergence gate | quality term (final) |")
