@@ -563,6 +563,30 @@ TEST(FirmwareE2E, UdpSendErrorsAreSaidAtOnceRateLimitedAndCounted) {
   EXPECT_GT(std::strtoull(err.c_str() + counted + count_line.size(), nullptr, 10), 1000u) << err;
 }
 
+TEST(FirmwareE2E, WobblingSimulatedSensorsEngageTheSoftTissueLowPass) {
+  // --sim-soft-tissue-deg: the simulated sensors wobble on their segments; the tracker's window low-pass
+  // engages and the exit summary says so. Rigid (the default): no such line.
+  for (const char* deg : {"0.5", "0"}) {
+    TempDir dir;
+    const int rc = run({kElbowd, "--simulate", "--duration", "15", "--speed", "15", "--stdout", "none",
+                        "--no-realtime", "--no-raw-log", "--sim-soft-tissue-deg", deg},
+                       dir / "o", dir / "e");
+    const std::string err = read_file(dir / "e");
+    ASSERT_EQ(rc, 0) << err;
+    ASSERT_NE(err.find("elbowd: summary"), std::string::npos) << err;
+    const bool said = err.find("elbowd: soft tissue: the sensors wobble on their segments (") != std::string::npos;
+    EXPECT_EQ(said, std::string(deg) != "0") << deg << "\n" << err;
+  }
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{kElbowd, "--simulate", "--duration", "1", "--sim-soft-tissue-deg", "11"},
+        std::vector<std::string>{kElbowd, "--simulate", "--duration", "1", "--sim-soft-tissue-deg", "lots"},
+        std::vector<std::string>{kElbowd, "--duration", "1", "--sim-soft-tissue-deg", "1"}}) {
+    TempDir dir;
+    EXPECT_EQ(run(bad, dir / "o", dir / "e"), 2) << bad.back();
+    EXPECT_NE(read_file(dir / "e").find("--sim-soft-tissue-deg"), std::string::npos) << read_file(dir / "e");
+  }
+}
+
 TEST(FirmwareE2E, CheckMountingReportsARotatedSimulatedMagnetometer) {
   TempDir dir;
   { std::ofstream(dir / "9d.toml") << "[imu.upper]\nmag_enabled = true\n[imu.fore]\nmag_enabled = true\n"; }

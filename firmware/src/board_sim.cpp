@@ -103,6 +103,7 @@ bool open_simulated_board(const Config& cfg, const SimulationOptions& options, B
   params.duration_s = 1e6;  // physical_at is used, not next(): no end
   params.side = cfg.side;
   params.mag_enabled = cfg.upper.mag_enabled || cfg.fore.mag_enabled;
+  params.soft_tissue.amplitude_deg = options.soft_tissue_deg;
   const std::string why = sim::validate(params);
   if (!why.empty()) {
     error = "simulator: " + why;

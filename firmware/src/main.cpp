@@ -40,6 +40,8 @@ void print_usage(std::FILE* f) {
                "  --seed N           simulator seed (default 1)\n"
                "  --speed X          simulated seconds per real second, (0, 1000] (default 1 = real time)\n"
                "  --sim-mag-mount AXES  simulated board: the LIS3MDLs sit rotated, e.g. \"y,-x,z\" (v_board = M v_chip)\n"
+               "  --sim-soft-tissue-deg A  simulated board: the sensors wobble on their segments (soft tissue),\n"
+               "                     A deg RMS per axis at 10 Hz, [0, 10] (default 0: rigid)\n"
                "  --check-mounting   see above; default --duration 30; with --simulate on a manual clock\n"
                "  --stdout FORMAT    csv | json | none (overrides output.stdout)\n"
                "  --full-precision   numbers in the shortest form that reads back bit-exactly\n"
@@ -99,6 +101,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   bool check_mounting = false;
   std::string sim_mag_mount;
+  double sim_soft_tissue_deg = 0.0;
 
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -138,6 +141,10 @@ int main(int argc, char** argv) {
     } else if (arg == "--sim-mag-mount") {
       if (!(v = value("--sim-mag-mount"))) return option_error("--sim-mag-mount needs signed axes such as y,-x,z");
       sim_mag_mount = v;
+    } else if (arg == "--sim-soft-tissue-deg") {
+      if (!(v = value("--sim-soft-tissue-deg")) || !parse_double(v, sim_soft_tissue_deg) ||
+          !(sim_soft_tissue_deg >= 0.0) || sim_soft_tissue_deg > 10.0)
+        return option_error("--sim-soft-tissue-deg needs an angle in degrees in [0, 10]");
     } else if (arg == "--duration") {
       if (!(v = value("--duration")) || !parse_double(v, duration_s) || !(duration_s > 0.0) || duration_s > 1e7)
         return option_error("--duration needs a number of seconds > 0");
@@ -184,6 +191,7 @@ int main(int argc, char** argv) {
     if (speed != 1.0 || seed != 1) return usage_error("--seed and --speed need --simulate");
   }
   if (!raw_log_path.empty() && no_raw_log) return usage_error("--raw-log and --no-raw-log exclude each other");
+  if (sim_soft_tissue_deg > 0.0 && !simulate) return usage_error("--sim-soft-tissue-deg needs --simulate");
   elbowcal::Mat3 sim_mag_matrix = elbowcal::Mat3::Identity();
   if (!sim_mag_mount.empty()) {
     if (!simulate) return usage_error("--sim-mag-mount needs --simulate");
@@ -262,6 +270,7 @@ int main(int argc, char** argv) {
     so.seed = seed;
     so.speed = speed;
     so.mag_chip_mount = sim_mag_matrix;
+    so.soft_tissue_deg = sim_soft_tissue_deg;
     // --check-mounting is single-threaded: on the simulated board it runs on a manual clock (time
     // jumps through the waits), as fast as the host computes and without lost samples.
     so.manual_clock = check_mounting;

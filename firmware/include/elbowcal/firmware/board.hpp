@@ -70,6 +70,9 @@ struct SimulationOptions {
   /// How the simulated LIS3MDLs really sit on the board (v_board = M v_chip; --sim-mag-mount): the
   /// config's mag_mount must match it for the field to reach the tracker in the IMU's axes.
   Mat3 mag_chip_mount = Mat3::Identity();
+  /// The simulated sensors wobble on their segments (soft tissue; sim::SoftTissueParams) with this
+  /// RMS angle per axis [deg] at 10 Hz (--sim-soft-tissue-deg), default 0: rigid.
+  double soft_tissue_deg = 0.0;
   /// LSM6DSO power-on boot time of the models [ns] (models::kLsm6dsoPowerOnBootNs).
   int64_t imu_boot_ns = 10'000'000;
   /// The chip really fitted ("LSM6DSO32" gives the models the DSO32's scales); nullptr: the
