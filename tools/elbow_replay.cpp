@@ -149,6 +149,15 @@ struct Options {
   InputUnits units;  ///< --gyro-unit, --acc-unit, --time-unit
 };
 
+/// The whole of `v` as a finite number.
+bool parse_finite(const std::string& v, double& out) {
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(x)) return false;
+  out = x;
+  return true;
+}
+
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "elbow-replay: %s\n%s", message.c_str(), kUsage);
   return kExitUsage;
@@ -204,20 +213,14 @@ int parse_args(int argc, char** argv, Options& opt) {
       opt.quiet = true;
     } else if (arg == "--zero-at") {
       if (!value(v)) return usage_error("--zero-at needs a time in seconds");
-      char* end = nullptr;
-      const double t = std::strtod(v.c_str(), &end);
-      if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(t)) {
+      if (!parse_finite(v, opt.zero_at_t_s)) {
         return usage_error("--zero-at must be a finite time in seconds, not \"" + v + "\"");
       }
-      opt.zero_at_t_s = t;
     } else if (arg == "--window-low-pass") {
       if (!value(v)) return usage_error("--window-low-pass needs a cutoff in Hz");
-      char* end = nullptr;
-      const double hz = std::strtod(v.c_str(), &end);
-      if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(hz) || hz < 0.0) {
+      if (!parse_finite(v, opt.window_low_pass_hz) || opt.window_low_pass_hz < 0.0) {
         return usage_error("--window-low-pass must be a cutoff in Hz >= 0 (0: off), not \"" + v + "\"");
       }
-      opt.window_low_pass_hz = hz;
     } else if (is_unit_option(arg)) {  // --gyro-unit, --acc-unit, --time-unit (unit_options.hpp)
       std::string error;
       const bool has_value = value(v);
@@ -635,14 +638,8 @@ void Replay::print_summary() const {
          " s (agreed with the constraint)");
   }
   if (s.window_low_pass_engaged) {
-    // Appended piecewise: GCC 12's -O3 -Wrestrict misfires on "literal" + std::string (aarch64).
-    std::string soft = "  soft tissue:      the sensors wobble on their segments (";
-    soft += fmt("%.1f", 100.0 * s.window_high_frequency_share);
-    soft += " % of the gyro power above ";
-    soft += fmt("%g", params_.window_low_pass_hz);
-    soft += " Hz): the axis window low-passed from t = ";
-    soft += fmt("%.3f", s.window_low_pass_engaged_t_s);
-    soft += " s";
+    std::string soft = "  soft tissue:      ";  // appended: GCC 12 -O3 -Wrestrict misfires on "lit" + string
+    soft += soft_tissue_text(s, params_);
     line(soft);
   }
   line(std::string("  side:             ") + (side_ == ArmSide::left ? "left" : "right") +

@@ -114,8 +114,9 @@ WindowLowPassParams window_low_pass_params(const TrackerParams& p, bool decides)
   w.window_rate_hz = (1.0 / sample_period_s(p)) / window_decimation(p);
   w.cutoff_hz = p.window_low_pass_hz;
   w.span_s = p.window_low_pass_span_s;
-  w.engage_share = decides ? p.window_wobble_share : std::numeric_limits<double>::infinity();
-  if (!decides && !(p.window_wobble_share > 0.0)) w.engage_share = 0.0;  // both engaged from the start
+  // Engaged from the start (share <= 0) applies to both; else only the stepping one measures.
+  const bool from_start = !(p.window_wobble_share > 0.0);
+  w.engage_share = from_start || decides ? p.window_wobble_share : std::numeric_limits<double>::infinity();
   w.share_time_s = p.window_wobble_time_s;
   return w;
 }

@@ -17,6 +17,7 @@
 #include <ctime>
 
 #include "elbowcal/firmware/controls.hpp"
+#include "elbowcal/recording/replay_setup.hpp"
 #include "elbowcal/recording/rom_report.hpp"
 #include "elbowcal/hal/clock.hpp"
 
@@ -461,14 +462,8 @@ void Daemon::print_summary(const OutputWriter& writer, const TickProcessor& proc
     std::fprintf(stderr, "%s\n", line.c_str());
   }
   // The tick thread has been joined: its tracker is ours to read.
-  const TrackerSummary& t = tracker_->summary();
-  if (t.window_low_pass_engaged) {
-    std::fprintf(stderr,
-                 "elbowd: soft tissue: the sensors wobble on their segments (%.1f %% of the gyro power above "
-                 "%g Hz): the axis window low-passed from t = %.3f s\n",
-                 100.0 * t.window_high_frequency_share, tracker_->params().window_low_pass_hz,
-                 t.window_low_pass_engaged_t_s);
-  }
+  const std::string soft = recording::soft_tissue_text(tracker_->summary(), tracker_->params());
+  if (!soft.empty()) std::fprintf(stderr, "elbowd: soft tissue: %s\n", soft.c_str());
   if (!writer.raw_log_path().empty()) {
     std::fprintf(stderr, "elbowd: raw log %s: %llu rows written to it (of %llu output rows)\n",
                  writer.raw_log_path().c_str(), static_cast<unsigned long long>(writer.raw_log_rows_in_file()),

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 namespace elbowcal::recording {
 
@@ -40,6 +41,16 @@ const char* heading_option_name(HeadingMode mode) {
     case HeadingMode::automatic: return "auto";
   }
   return "auto";
+}
+
+std::string soft_tissue_text(const TrackerSummary& s, const TrackerParams& p) {
+  if (!s.window_low_pass_engaged) return "";
+  char text[160];
+  std::snprintf(text, sizeof text,
+                "the sensors wobble on their segments (%.1f %% of the gyro power above %g Hz): the axis window "
+                "low-passed from t = %.3f s",
+                100.0 * s.window_high_frequency_share, p.window_low_pass_hz, s.window_low_pass_engaged_t_s);
+  return text;
 }
 
 OutputRecord skipped_row_record(const TrackerOutput* last_out, const RecordingRow& row) {

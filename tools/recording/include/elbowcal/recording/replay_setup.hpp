@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "elbowcal/recording/json_object.hpp"
@@ -48,6 +49,11 @@ TrackerParams replay_tracker_params(const ReplayTrackerSetup& setup);
 
 /// The option name of a heading mode: "6d", "9d" or "auto".
 const char* heading_option_name(HeadingMode mode);
+
+/// The summary's soft-tissue sentence ("the sensors wobble on their segments (...): the axis window
+/// low-passed from t = ... s") for a run whose low-pass engaged; "" when it did not. elbow-replay and
+/// elbowd print it after their own prefixes.
+std::string soft_tissue_text(const TrackerSummary& s, const TrackerParams& p);
 
 /// The output row of a row the tracker does not see (non-finite, beyond full scale): it keeps the
 /// last output's state (if any), without angles, with quality 0 and hold bad_sample.
