@@ -90,6 +90,14 @@ if(ELBOWCAL_PLOT_PYTHON3 AND TARGET elbow-replay AND TARGET elbow-sim AND NOT CM
   set_tests_properties(plot_unit plot_cli PROPERTIES LABELS "host;plot" TIMEOUT 300)
 endif()
 
+# scripts/rig_axis_check.py (docs/real-rigs.md, "RING rigid s2s4: what its gyros determine") on synthetic
+# RING-style recordings of a known joint. Debian's python3 for python3-numpy.
+if(ELBOWCAL_PLOT_PYTHON3 AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME rig_axis_check
+           COMMAND "${ELBOWCAL_PLOT_PYTHON3}" "${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_rig_axis_check.py")
+  set_tests_properties(rig_axis_check PROPERTIES LABELS "host;scripts" TIMEOUT 120)
+endif()
+
 # The live web view (docs/live-view.md): elbowd --simulate --http on a free loopback port, its
 # endpoints, bad requests, the client limit, a stalled client and the re-zero token
 # (test_live_view.py); the page rendered in headless Chromium, skipped (77) without chromium
