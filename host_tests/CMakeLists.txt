@@ -72,6 +72,12 @@ if(ELBOWCAL_PYTHON3 AND TARGET elbow-replay AND NOT CMAKE_CROSSCOMPILING)
                    --build "${CMAKE_BINARY_DIR}" --check "${CMAKE_SOURCE_DIR}/host_tests/data/rig_baseline.json"
                    --skip-if-absent)
   set_tests_properties(rig_report PROPERTIES SKIP_RETURN_CODE 77 LABELS "host;data" TIMEOUT 300)
+  # The same recordings with a constant gyro bias of about 2 deg/s per axis: no confident row beyond
+  # 15 deg (docs/real-rigs.md, "Biased gyros").
+  add_test(NAME rig_report_biased
+           COMMAND "${ELBOWCAL_PYTHON3}" "${CMAKE_SOURCE_DIR}/scripts/rig_report.py" "${ELBOWCAL_SHARED_DATA_DIR}/rig"
+                   --build "${CMAKE_BINARY_DIR}" --gyro-bias-dps 2 --fail-on-far --skip-if-absent)
+  set_tests_properties(rig_report_biased PROPERTIES SKIP_RETURN_CODE 77 LABELS "host;data" TIMEOUT 300)
 endif()
 
 # elbow-plot (tools/plot, docs/plot.md): unit tests of the range-of-motion and repetition computation,

@@ -13,6 +13,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "test_dir.hpp"
@@ -519,6 +520,91 @@ TEST_F(ReplayCli, SharedArmRecordingRunsThrough) {
   const std::string json = read_file(summary);
   EXPECT_NE(json.find("\"samples\":10000"), std::string::npos) << json;
   EXPECT_FALSE(mentions_non_finite(json)) << json;
+}
+
+// OpenAXES circle-100 (a real hinge): the robot first turns the whole arm at about 37 deg/s with the
+// hinge still (0.95-2.4 s), then bends the hinge. With a constant gyro bias added (the values of a
+// seeded draw of 1.5-2.5 deg/s per axis that showed it), the one-axis fit once took delta + pi during
+// the common turn, called it hinge motion and gave flexion up to 22 deg at quality 0.99 while the
+// hinge was still. Every confident row must be within 15 deg of the truth (re-zeroed at the tracker's
+// zero pose, compared up to sign), biased or not.
+TEST_F(ReplayCli, AWholeArmTurnIsNotHingeMotionWithBiasedGyros) {
+  const fs::path csv = fs::path(ELBOWCAL_SHARED_DATA_DIR) / "rig" / "openaxes_circle-100.csv";
+  if (!fs::exists(csv)) GTEST_SKIP() << "shared recording not found: " << csv;
+  const double kDegToRad = 3.14159265358979323846 / 180.0;
+  const double bias_dps[6] = {-1.55, -1.79, -2.04, 2.06, -1.60, -1.87};  // gyr1_xyz, gyr2_xyz
+  const std::vector<std::string> in_lines = split_lines(read_file(csv));
+  std::vector<std::string> names;
+  std::size_t header = 0;
+  while (header < in_lines.size() && in_lines[header].rfind("#", 0) == 0) ++header;
+  ASSERT_LT(header, in_lines.size());
+  names = split_fields(in_lines[header]);
+  auto column = [&](const std::string& name) {
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (names[i] == name) return static_cast<int>(i);
+    }
+    ADD_FAILURE() << csv << ": no column " << name;
+    return 0;
+  };
+  const int gyro_columns[6] = {column("gyr1_x"), column("gyr1_y"), column("gyr1_z"),
+                               column("gyr2_x"), column("gyr2_y"), column("gyr2_z")};
+  const int truth_column = column("flexion_true_deg");
+  std::string biased;
+  std::vector<double> truth_deg;
+  for (std::size_t i = 0; i < in_lines.size(); ++i) {
+    if (i <= header) {
+      biased += in_lines[i] + "\n";
+      continue;
+    }
+    std::vector<std::string> f = split_fields(in_lines[i]);
+    for (int k = 0; k < 6; ++k) {
+      double v = 0.0;
+      std::from_chars(f[gyro_columns[k]].data(), f[gyro_columns[k]].data() + f[gyro_columns[k]].size(), v);
+      f[gyro_columns[k]] = shortest(v + bias_dps[k] * kDegToRad);
+    }
+    double truth = 0.0;
+    std::from_chars(f[truth_column].data(), f[truth_column].data() + f[truth_column].size(), truth);
+    truth_deg.push_back(truth);
+    std::string line;
+    for (std::size_t k = 0; k < f.size(); ++k) line += (k ? "," : "") + f[k];
+    biased += line + "\n";
+  }
+  const fs::path biased_csv = dir_ / "circle100_biased.csv";
+  write_file(biased_csv, biased);
+  for (const fs::path& input : {csv, biased_csv}) {
+    SCOPED_TRACE(input.string());
+    const fs::path out = dir_ / (input.stem().string() + "_out.csv");
+    const Result r = run(q(input) + " -o " + q(out) + " --quiet");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::vector<std::string> out_lines = split_lines(read_file(out));
+    ASSERT_EQ(out_lines.size(), truth_deg.size() + 1);
+    const std::vector<std::string> out_names = split_fields(out_lines[0]);
+    const auto at = [&](const std::string& name) {
+      return static_cast<std::size_t>(std::find(out_names.begin(), out_names.end(), name) - out_names.begin());
+    };
+    const std::size_t flexion = at("flexion_deg"), quality = at("quality");
+    ASSERT_LT(flexion, out_names.size());
+    ASSERT_LT(quality, out_names.size());
+    // The zero pose is taken in the first 0.5 s of rest, where the truth is constant: re-zero at row 0.
+    double sum_plus = 0.0, sum_minus = 0.0;
+    std::vector<std::pair<double, double>> confident;  // (angle, truth)
+    for (std::size_t i = 1; i < out_lines.size(); ++i) {
+      const std::vector<std::string> f = split_fields(out_lines[i]);
+      if (f[flexion].empty()) continue;
+      double angle = 0.0, q_value = 0.0;
+      std::from_chars(f[flexion].data(), f[flexion].data() + f[flexion].size(), angle);
+      std::from_chars(f[quality].data(), f[quality].data() + f[quality].size(), q_value);
+      const double truth = truth_deg[i - 1] - truth_deg[0];
+      sum_plus += (angle - truth) * (angle - truth);
+      sum_minus += (angle + truth) * (angle + truth);
+      if (q_value >= 0.5) confident.emplace_back(angle, truth);
+    }
+    ASSERT_FALSE(confident.empty());
+    const double sign = sum_plus <= sum_minus ? 1.0 : -1.0;
+    int far = 0;
+    for (const auto& [angle, truth] : confident) far += std::abs(angle - sign * truth) > 15.0 ? 1 : 0;
+    EXPECT_EQ(far, 0) << "of " << confident.size() << " confident rows";
+  }
 }
 
 }  // namespace

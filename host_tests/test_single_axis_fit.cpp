@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -32,14 +33,34 @@ struct HingeMotion {
   double delta_rad = 40.0 * kRadPerDeg;  ///< relative heading of the two filter frames
   double pronation_amplitude_rad = 0.0;  ///< > 0: a second DoF moves too
   bool upper_still = false;
+  /// > 0: until then both segments turn together about one fixed, tilted axis with the hinge still
+  /// (a robot turning the whole arm), after it the upper arm stays put and the hinge moves [s].
+  double common_turn_until_s = 0.0;
+  static constexpr double kCommonTurnRadS = 0.65;  // 37 deg/s, as OpenAXES circle-100
+  /// Gyro noise, per axis [rad/s]: a deterministic pseudo-random sequence (0: exact rates).
+  double gyro_noise_rad_s = 0.0;
+  int noise_seed = 0;
+  Vec3 noise(int i, int imu) const {
+    Vec3 n;
+    for (int k = 0; k < 3; ++k) {
+      n(k) = test::portable_sin(12.9898 * i + 78.233 * (3 * imu + k) + 0.5 * i * i + 37.719 * noise_seed);
+    }
+    return gyro_noise_rad_s * n;
+  }
 
   Quat upper(double t) const {
     if (upper_still) return test::angle_axis(0.7, Vec3(0.0, 0.6, 0.8));
+    if (common_turn_until_s > 0.0) {
+      return test::angle_axis(kCommonTurnRadS * std::min(t, common_turn_until_s), Vec3(0.6, 0.0, 0.8));
+    }
     return test::angle_axis(0.5 * test::portable_sin(2.0 * kPi * 0.3 * t), Vec3(1.0, 0.0, 0.0)) *
            test::angle_axis(0.4 * test::portable_sin(2.0 * kPi * 0.17 * t + 1.0), Vec3(0.0, 0.6, 0.8)) *
            test::angle_axis(0.9 * test::portable_sin(2.0 * kPi * 0.05 * t), Vec3(0.0, 0.0, 1.0));
   }
-  double hinge(double t) const { return 0.8 * test::portable_sin(2.0 * kPi * 0.5 * t); }
+  double hinge(double t) const {
+    if (t < common_turn_until_s) return 0.0;
+    return 0.8 * test::portable_sin(2.0 * kPi * 0.5 * (t - common_turn_until_s));
+  }
   Quat fore(double t) const {
     const Quat zero_relative = test::angle_axis(1.1, Vec3(0.2, 0.9, -0.4).normalized());
     const Quat pronation =
@@ -60,6 +81,10 @@ struct HingeMotion {
     s.q_fore = turn * fore(t);
     s.gyr_upper = body_rate(upper(t - 0.5 * kDt), upper(t + 0.5 * kDt));
     s.gyr_fore = body_rate(fore(t - 0.5 * kDt), fore(t + 0.5 * kDt));
+    if (gyro_noise_rad_s > 0.0) {
+      s.gyr_upper += noise(i, 0);
+      s.gyr_fore += noise(i, 1);
+    }
     s.hinge_rad = hinge(t);
     return s;
   }
@@ -139,6 +164,50 @@ TEST(SingleAxisFit, AStillUpperArmLeavesTheHeadingFreeButTheAngleRight) {
   const FitRun r = run(*fit, m, 800);
   ASSERT_TRUE(r.converged);
   EXPECT_LT(r.max_angle_error_deg, 1.0);
+}
+
+TEST(SingleAxisFit, SegmentsTurningTogetherAreNotJointMotion) {
+  // Both segments turn together about a fixed axis, the hinge still (a robot turning the whole arm,
+  // OpenAXES circle-100): w_r(delta) is one-dimensional at every delta (twice the common rate at
+  // delta + pi) and zero only at the right one, so the off-axis residual alone leaves the choice to
+  // small errors. Over 16 noise sequences the fit must keep the right delta and not converge. (This
+  // white noise happens to favour the right delta even without the energy candidates; the real
+  // recording whose errors did not is ReplayCli.AWholeArmTurnIsNotHingeMotionWithBiasedGyros.)
+  SingleAxisFitParams p;
+  p.estimate_heading = true;
+  int wrong_heading = 0, converged = 0;
+  for (double delta_deg : {40.0, -125.0}) {
+    for (int seed = 0; seed < 8; ++seed) {
+      auto fit = std::make_unique<SingleAxisFit>(p);
+      HingeMotion m;
+      m.delta_rad = delta_deg * kRadPerDeg;
+      m.common_turn_until_s = 3.0;
+      m.gyro_noise_rad_s = 0.02;
+      m.noise_seed = seed;
+      if (run(*fit, m, 300).converged) ++converged;
+      if (std::abs(wrap_pi(fit->delta_rad() - m.delta_rad)) * kDegPerRad > 20.0) ++wrong_heading;
+    }
+  }
+  EXPECT_EQ(converged, 0);
+  EXPECT_EQ(wrong_heading, 0);
+}
+
+TEST(SingleAxisFit, AfterACommonTurnTheHingeConvergesWithTheRightAngle) {
+  SingleAxisFitParams p;
+  p.estimate_heading = true;
+  for (double delta_deg : {40.0, -125.0}) {
+    SCOPED_TRACE(delta_deg);
+    auto fit = std::make_unique<SingleAxisFit>(p);
+    HingeMotion m;
+    m.delta_rad = delta_deg * kRadPerDeg;
+    m.common_turn_until_s = 3.0;
+    // The hinge moves after the turn, the upper arm still: converged, with the axis and the angle
+    // right while the turn, which fixes delta, is in the 4 s window.
+    const FitRun r = run(*fit, m, 650);
+    ASSERT_TRUE(r.converged);
+    EXPECT_LT(axis_error_deg(fit->axis_upper(), m.hinge_axis_upper), 0.5);
+    EXPECT_LT(r.max_angle_error_deg, 1.0);
+  }
 }
 
 TEST(SingleAxisFit, TwoMovingAxesDoNotConverge) {

@@ -352,6 +352,33 @@ def check(results, baseline, tol):
     return bad
 
 
+def with_gyro_bias(rec, index, bias_dps, out_dir):
+    """A copy of the recording with a constant bias added to gyr1_* and gyr2_* (rad/s columns):
+    0.8-1.2 times bias_dps per axis, alternating signs, fixed by the file's index and the axis."""
+    path = os.path.join(out_dir, f"biased_{index:03d}.csv")
+    with open(rec, encoding="utf-8") as src, open(path, "x", encoding="utf-8") as dst:
+        header = None
+        for line_no, line in enumerate(src, start=1):
+            if line.startswith("#") or header is None:
+                if not line.startswith("#"):
+                    header = line.rstrip("\n").split(",")
+                    cols = [(header.index(f"gyr{imu}_{a}"), 3 * (imu - 1) + k)
+                            for imu in (1, 2) for k, a in enumerate("xyz") if f"gyr{imu}_{a}" in header]
+                dst.write(line)
+                continue
+            cells = line.rstrip("\n").split(",")
+            for col, k in cols:
+                if col < len(cells) and cells[col] != "":
+                    sign = 1.0 if (index + k) % 2 == 0 else -1.0
+                    scale = 0.8 + 0.1 * ((index * 3 + k) % 5)
+                    try:
+                        cells[col] = repr(float(cells[col]) + sign * scale * math.radians(bias_dps))
+                    except ValueError:
+                        pass  # left as it is: elbow-replay names the cell
+            dst.write(",".join(cells) + "\n")
+    return path
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("folder", nargs="?", default=DEFAULT_FOLDER, help="default ../shared/data/rig")
@@ -372,6 +399,11 @@ def main():
     ap.add_argument("--tol-present", type=float, default=5.0, help="--check: angles-present share down [points], default 5")
     ap.add_argument("--tol-rmse", type=float, default=0.3, help="--check: RMSE up [deg], default 0.3")
     ap.add_argument("--tol-converged", type=float, default=1.0, help="--check: convergence later [s], default 1")
+    ap.add_argument("--gyro-bias-dps", type=float, default=0.0,
+                    help="replay copies with a constant gyro bias of about this much per axis [deg/s] "
+                         "(0.8-1.2 times it, signs alternating, fixed per file and axis); default 0: as recorded")
+    ap.add_argument("--fail-on-far", action="store_true",
+                    help="exit 1 when any recording has a confident row beyond --far-deg outside the truth gaps")
     ap.add_argument("--skip-if-absent", action="store_true",
                     help=f"exit {SKIP} (CTest skip) when the folder is absent or holds no recording")
     args = ap.parse_args()
@@ -392,12 +424,13 @@ def main():
             summary_list = json.load(fh)
     params = {"zero_window_s": args.zero_window, "lag_key": args.lag_key, "rate_threshold_deg_s": args.rate_threshold,
               "rate_span_s": args.rate_span, "quality": args.quality, "far_deg": args.far_deg,
-              "replay_args": args.replay_arg}
+              "replay_args": args.replay_arg, "gyro_bias_dps": args.gyro_bias_dps}
     results = {}
     with tempfile.TemporaryDirectory(prefix="rig_report.") as out_dir:
         for i, name in enumerate(names):
             rec = os.path.join(args.folder, name)
-            _, _, summ, rows = run_replay(exe, rec, out_dir, args.replay_arg, "rig_report", stem=f"{i:03d}")
+            replayed = with_gyro_bias(rec, i, args.gyro_bias_dps, out_dir) if args.gyro_bias_dps else rec
+            _, _, summ, rows = run_replay(exe, replayed, out_dir, args.replay_arg, "rig_report", stem=f"{i:03d}")
             lag_ms, lag_src = lag_of(args.folder, name, args.lag_key, summary_list)
             r = analyse(rec, summ, rows, lag_ms, args)
             r["lag_source"] = lag_src
@@ -414,6 +447,11 @@ def main():
             except FileExistsError:
                 print(f"rig_report: {path} exists (never overwritten); remove it first", file=sys.stderr)
                 return 2
+    far = [f"{n}: {r['q_far_rows']} confident rows beyond {args.far_deg:g}°" for n, r in results.items() if r["q_far_rows"]]
+    if args.fail_on_far and far:
+        for m in far:
+            print(f"rig_report: FAR {m}", file=sys.stderr)
+        return 1
     if args.check:
         with open(args.check, encoding="utf-8") as fh:
             baseline = json.load(fh)

@@ -48,6 +48,7 @@ SingleAxisFit::SingleAxisFit(const SingleAxisFitParams& params) : params_(params
   if (!(std::isfinite(params_.sample_rate_hz) && params_.sample_rate_hz > 0.0)) {
     params_.sample_rate_hz = defaults.sample_rate_hz;
   }
+  if (!(params_.max_energy_ratio >= 1.0)) params_.max_energy_ratio = defaults.max_energy_ratio;
   const double rate = params_.sample_rate_hz;
   coeffs_.window_samples = samples_in(params_.window_s, rate, 16, kSingleAxisMaxSamples);
   coeffs_.min_samples = std::min(coeffs_.window_samples, samples_in(params_.min_window_s, rate, 16, kSingleAxisMaxSamples));
@@ -125,15 +126,30 @@ double SingleAxisFit::residual(double c, double s, Vec3& axis) const {
   return std::max(0.0, m(0, 0) + m(1, 1) + m(2, 2) - along);
 }
 
-double SingleAxisFit::search_delta(Vec3& axis) const {
-  // Coarse grid, then 1 deg steps about its best, then a parabola through the best three.
-  int best = 0;
+double SingleAxisFit::energy(double c, double s) const {
+  const Mat3 m = moment(c, s);
+  return m(0, 0) + m(1, 1) + m(2, 2);
+}
+
+double SingleAxisFit::search_delta(Vec3& axis, double& min_energy) const {
+  // Candidates: the grid headings whose energy is near the least; the common turn of both segments
+  // adds energy at every other heading. Among them the coarse best, then 1 deg steps about it, then
+  // a parabola through the best three.
+  std::array<double, 36> energies{};
+  min_energy = 0.0;
+  for (int i = 0; i < 36; ++i) {
+    energies[i] = energy(coeffs_.grid_cos[i], coeffs_.grid_sin[i]);
+    if (i == 0 || energies[i] < min_energy) min_energy = energies[i];
+  }
+  const double energy_limit = std::max(min_energy, params_.max_energy_ratio * min_energy);
+  int best = -1;
   double best_cost = 0.0;
   Vec3 best_axis = axis;
   for (int i = 0; i < 36; ++i) {
+    if (energies[i] > energy_limit) continue;
     Vec3 a = axis;
     const double cost = residual(coeffs_.grid_cos[i], coeffs_.grid_sin[i], a);
-    if (i == 0 || cost < best_cost) {
+    if (best < 0 || cost < best_cost) {
       best = i;
       best_cost = cost;
       best_axis = a;
@@ -188,7 +204,7 @@ void SingleAxisFit::fit() {
   double delta = 0.0;
   if (params_.estimate_heading) {
     if (!state_.has_fit || ++state_.ticks_since_search >= coeffs_.search_interval_ticks) {
-      delta = search_delta(axis);
+      delta = search_delta(axis, state_.min_energy);
       state_.ticks_since_search = 0;
     } else {
       delta = refine_delta(state_.delta_rad, axis);

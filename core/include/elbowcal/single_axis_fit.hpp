@@ -13,7 +13,12 @@
 // platform); the off-axis energy trace(M) - u^T M u is the residual. With delta fixed (9d) delta is
 // 0; estimated (6d), delta minimises the residual over a 10 deg grid, refined on a 1 deg grid and
 // by a parabola (a hinge's w_r is one-dimensional only in the right relative heading, unless the
-// upper arm does not turn, when the angle does not depend on delta either).
+// upper arm does not turn, when the angle does not depend on delta either). Only headings whose
+// energy trace(M) is within max_energy_ratio of the grid's smallest are candidates: while both
+// segments turn together about one axis with the joint still, w_r(delta) is one-dimensional for
+// every delta (twice the common rate at delta + pi) and zero only at the right one, so the
+// residual alone cannot tell them apart, and a wrong delta would pass the common turn off as joint
+// motion (OpenAXES circle-100: the robot turns the whole arm at 37 deg/s before the hinge moves).
 //
 // Converged: enough motion (RMS along u), a one-dimensional w_r (residual ratio) and an axis that
 // stays put, all for converged_hold_s. The angle about u: twist(R R0^T, u) with R and the zero R0
@@ -51,6 +56,11 @@ struct SingleAxisFitParams {
   double max_delta_change_deg = 1.0;
   /// All conditions held for this long [s], default 1.
   double converged_hold_s = 1.0;
+  /// Estimated delta: a heading is a candidate only when the mean square of w_r at it is at most
+  /// this times the smallest over the grid [1], default 4 (twice the RMS rate). The joint's own
+  /// motion is the least relative motion the heading can leave; more is the segments' common turn
+  /// mistaken for joint motion.
+  double max_energy_ratio = 4.0;
   /// Estimated delta: the full grid search every this long, a local parabola step between [s],
   /// default 0.1 (the search costs ~47 moment evaluations, the step 3).
   double search_interval_s = 0.1;
@@ -98,6 +108,7 @@ struct SingleAxisFitState {
   double delta_sin = 0.0;
   double rms_rate_rad_s = 0.0;      ///< RMS of w_r along u [rad/s]
   double residual_ratio = 1.0;      ///< RMS off-axis / RMS along u [1]
+  double min_energy = 0.0;          ///< estimated delta: smallest trace(M) over the last grid search [rad^2/s^2]
   int good_ticks = 0;               ///< consecutive ticks meeting every condition
   int ticks_since_search = 0;       ///< fit() calls since the last full delta search
   Vec3 streak_axis = Vec3::UnitX(); ///< the axis when the conditions began to hold
@@ -144,9 +155,11 @@ class SingleAxisFit {
   void add(const SingleAxisParts& parts, double sign);
   void recompute_sums();
   Mat3 moment(double cos_delta, double sin_delta) const;
+  /// trace(M(delta)): the window's sum of |w_r|^2 at that heading [rad^2/s^2].
+  double energy(double cos_delta, double sin_delta) const;
   /// Off-axis energy of M(delta); axis in/out: the power iteration's start and result.
   double residual(double cos_delta, double sin_delta, Vec3& axis) const;
-  double search_delta(Vec3& axis) const;
+  double search_delta(Vec3& axis, double& min_energy) const;
   double refine_delta(double delta_rad, Vec3& axis) const;
 
   SingleAxisFitParams params_;
