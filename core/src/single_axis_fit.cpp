@@ -126,19 +126,26 @@ double SingleAxisFit::residual(double c, double s, Vec3& axis) const {
   return std::max(0.0, m(0, 0) + m(1, 1) + m(2, 2) - along);
 }
 
-double SingleAxisFit::energy(double c, double s) const {
-  const Mat3 m = moment(c, s);
-  return m(0, 0) + m(1, 1) + m(2, 2);
+SingleAxisFit::EnergyTerms SingleAxisFit::energy_terms() const {
+  // trace(M(delta)) = tr pp + 2 c tr pq + 2 s tr pr + c^2 tr qq + s^2 tr rr + 2 c s tr qr.
+  const SingleAxisMoments& m = state_.sums;
+  const auto tr = [](const Mat3& a) { return a(0, 0) + a(1, 1) + a(2, 2); };
+  return EnergyTerms{tr(m.pp), tr(m.pq), tr(m.pr), tr(m.qq), tr(m.rr), tr(m.qr)};
+}
+
+double SingleAxisFit::EnergyTerms::at(double c, double s) const {
+  return pp + 2.0 * (c * pq + s * pr + c * s * qr) + c * c * qq + s * s * rr;
 }
 
 double SingleAxisFit::search_delta(Vec3& axis, double& min_energy) const {
   // Candidates: the grid headings whose energy is near the least; the common turn of both segments
   // adds energy at every other heading. Among them the coarse best, then 1 deg steps about it, then
   // a parabola through the best three.
+  const EnergyTerms terms = energy_terms();
   std::array<double, 36> energies{};
   min_energy = 0.0;
   for (int i = 0; i < 36; ++i) {
-    energies[i] = energy(coeffs_.grid_cos[i], coeffs_.grid_sin[i]);
+    energies[i] = terms.at(coeffs_.grid_cos[i], coeffs_.grid_sin[i]);
     if (i == 0 || energies[i] < min_energy) min_energy = energies[i];
   }
   const double energy_limit = std::max(min_energy, params_.max_energy_ratio * min_energy);

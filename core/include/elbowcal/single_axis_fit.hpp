@@ -155,8 +155,12 @@ class SingleAxisFit {
   void add(const SingleAxisParts& parts, double sign);
   void recompute_sums();
   Mat3 moment(double cos_delta, double sin_delta) const;
-  /// trace(M(delta)): the window's sum of |w_r|^2 at that heading [rad^2/s^2].
-  double energy(double cos_delta, double sin_delta) const;
+  /// The traces that give trace(M(delta)), the window's sum of |w_r|^2 at a heading [rad^2/s^2].
+  struct EnergyTerms {
+    double pp, pq, pr, qq, rr, qr;
+    double at(double cos_delta, double sin_delta) const;
+  };
+  EnergyTerms energy_terms() const;
   /// Off-axis energy of M(delta); axis in/out: the power iteration's start and result.
   double residual(double cos_delta, double sin_delta, Vec3& axis) const;
   double search_delta(Vec3& axis, double& min_energy) const;
