@@ -2,8 +2,10 @@
 // bad samples, re-zero, stillness, and no heap on the tick path.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <memory>
@@ -140,6 +142,50 @@ TEST(Tracker, BiasedGyrosStillGiveAZeroPoseAndAccurateAngles) {
       EXPECT_LT(pronation_rmse, 3.0);
     }
   }
+}
+
+// The zero pose's inclination comes from the accelerometers: the filters integrate a 5 deg/s bias for
+// the half second before the zero pose seeds it, and their R(1<-2) then carries that tilt; the
+// accelerometers do not. Mean angle error (the zero's offset) after convergence, with and without
+// the alignment; and unbiased, the alignment changes little.
+TEST(Tracker, TheZeroPoseInclinationComesFromGravityNotFromTheBiasedFilters) {
+  const auto offsets = [](double bias_dps, uint64_t seed, bool aligned, double& flexion_deg, double& pronation_deg) {
+    sim::SimParams p;
+    p.seed = seed;
+    p.duration_s = 30.0;
+    p.noise.gyro_bias_max_rad_s = bias_dps * kRadPerDeg;
+    p.rest_s = 0.8;  // as short as the real rigs' (0.7-1.2 s): no time for the filters to level off
+    TrackerParams tp;
+    tp.zero_pose_gravity_aligned = aligned;
+    const RunResult r = run(p, tp);
+    ASSERT_TRUE(r.summary.converged);
+    double sf = 0.0, sp = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < r.outputs.size(); ++i) {
+      if (r.outputs[i].t_s < r.summary.converged_t_s + 5.0 || !r.outputs[i].angles_valid) continue;
+      sf += r.outputs[i].flexion_deg - r.truth[i].flexion_true_deg;
+      sp += r.outputs[i].pronation_deg - r.truth[i].pronation_true_deg;
+      ++n;
+    }
+    ASSERT_GT(n, 1000);
+    flexion_deg = sf / n;
+    pronation_deg = sp / n;
+  };
+  double worst_aligned = 0.0, worst_unaligned = 0.0;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE(testing::Message() << "seed " << seed);
+    double fa = 0.0, pa = 0.0, fu = 0.0, pu = 0.0, f0 = 0.0, p0 = 0.0;
+    offsets(5.0, seed, true, fa, pa);
+    offsets(5.0, seed, false, fu, pu);
+    offsets(0.0, seed, true, f0, p0);
+    std::printf("seed %d: offsets aligned %.3f / %.3f, not aligned %.3f / %.3f, unbiased %.3f / %.3f deg\n",
+                static_cast<int>(seed), fa, pa, fu, pu, f0, p0);
+    worst_aligned = std::max({worst_aligned, std::abs(fa - f0), std::abs(pa - p0)});
+    worst_unaligned = std::max({worst_unaligned, std::abs(fu - f0), std::abs(pu - p0)});
+  }
+  // Measured: aligned within 0.37 deg of the unbiased offsets, not aligned up to 1.13 deg off.
+  EXPECT_LT(worst_aligned, 0.5);
+  EXPECT_GT(worst_unaligned, worst_aligned + 0.5);
 }
 
 // Any constant rate from 25 to 400 Hz: every time-like parameter is in seconds (or scaled to the

@@ -45,6 +45,20 @@ namespace {
 
 double clamp01(double x) { return std::clamp(x, 0.0, 1.0); }
 
+// The least rotation C with C (R up_fore) = up_upper, applied: C R. Rodrigues without trig,
+// C = I + K + K^2 / (1 + c), K = [v x w]x, c = v . w. Left as it is when the two directions are
+// more than 60 deg apart (then the filters, not a small drift, disagree with the accelerometers).
+Mat3 gravity_aligned(const Mat3& upper_from_fore, const Vec3& up_upper, const Vec3& up_fore) {
+  const Vec3 v = upper_from_fore * up_fore;
+  const Vec3 k = v.cross(up_upper);
+  const double c = v.dot(up_upper);
+  if (!(c > 0.5)) return upper_from_fore;
+  Mat3 kx;
+  kx << 0.0, -k(2), k(1), k(2), 0.0, -k(0), -k(1), k(0), 0.0;
+  const Mat3 turn = Mat3::Identity() + kx + (kx * kx) / (1.0 + c);
+  return turn * upper_from_fore;
+}
+
 double sample_period_s(const TrackerParams& p) {
   return (std::isfinite(p.sample_rate_hz) && p.sample_rate_hz > 1.0) ? 1.0 / p.sample_rate_hz : 0.01;
 }
@@ -378,8 +392,13 @@ StillCheck BasicElbowTracker<kWindow>::update_joint_zero_pose(const PairedSample
 template <int kWindow>
 void BasicElbowTracker<kWindow>::take_zero_pose(const ZeroPose& zero, ZeroPoseEvent event, double t_s) {
   if (zero.gyro_bias_valid) heading_.seed_gyro_bias(zero.gyro_bias_upper_rad_s, zero.gyro_bias_fore_rad_s);
-  state_.zero_raw_upper_from_fore = zero.r_upper_from_fore;
-  state_.zero_upper_from_fore = zero.r_upper_from_fore;
+  // A still pose: its inclination from the accelerometers (the filters' still carries the bias
+  // integrated before the seed above). The joint-only pose moves, so its accelerometers do too.
+  const Mat3 zero_r = params_.zero_pose_gravity_aligned && zero.gyro_bias_valid
+                          ? gravity_aligned(zero.r_upper_from_fore, zero.acc_dir_upper, zero.acc_dir_fore)
+                          : zero.r_upper_from_fore;
+  state_.zero_raw_upper_from_fore = zero_r;
+  state_.zero_upper_from_fore = zero_r;
   state_.zero_acc_dir_fore = zero.acc_dir_fore;
   state_.zero_acc_dir_upper = zero.acc_dir_upper;
   state_.zero_heading_known = false;

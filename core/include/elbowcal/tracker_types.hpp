@@ -103,6 +103,10 @@ struct TrackerParams {
   /// as a whole, the elbow held: ZeroPoseParams::joint_only) when the segments are not resting
   /// together at that moment; its zero seeds no gyro bias. Default true.
   bool zero_pose_joint_still = true;
+  /// A still zero pose (not the joint-only one): turn its R(1<-2) by the least rotation that makes
+  /// it carry IMU2's mean accelerometer direction onto IMU1's, so that its inclination is gravity's,
+  /// not the filters' (which integrate the gyro bias until the zero pose seeds it). Default true.
+  bool zero_pose_gravity_aligned = true;
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
   double flexion_sign_min_mean_deg = 5.0;
