@@ -129,6 +129,37 @@ class Feed {
     return s;
   }
 
+  // As turn_together, but R(1<-2) is what two orientation filters give that integrate the measured
+  // (biased) gyros and nothing else: with the joint held it drifts at -b1 + R b2. Starts from the
+  // true R(1<-2) on the first call.
+  ZeroPoseStatus turn_together_drifting(ZeroPoseDetector& det, int n, double rate_rad_s,
+                                        double joint_rate_rad_s = 0.0) {
+    if (!drifting_started_) {
+      q_drifting_ = pose.q_upper_from_fore();
+      drifting_started_ = true;
+    }
+    ZeroPoseStatus s;
+    for (int i = 0; i < n; ++i) {
+      const double phase = 2.0 * kPi * static_cast<double>(i) / 100.0;
+      const Vec3 w_earth = Vec3::UnitZ() * (rate_rad_s * (0.7 + 0.3 * test::portable_sin(phase)));
+      const Mat3 turn = rotation_vector(w_earth * kDt);
+      const Vec3 w_joint_upper = Vec3::UnitX() * joint_rate_rad_s;
+      pose.r_upper_to_earth = turn * pose.r_upper_to_earth;
+      pose.r_fore_to_earth = pose.r_upper_to_earth * rotation_vector(w_joint_upper * kDt) *
+                             pose.r_upper_to_earth.transpose() * turn * pose.r_fore_to_earth;
+      const Vec3 w1 = pose.r_upper_to_earth.transpose() * w_earth;
+      const Vec3 w2 = pose.r_fore_to_earth.transpose() * (w_earth + pose.r_upper_to_earth * w_joint_upper);
+      const Vec3 gyr1 = w1 + bias_upper_ + noise3(gyro_noise_rad_s);
+      const Vec3 gyr2 = w2 + bias_fore_ + noise3(gyro_noise_rad_s);
+      const Vec3 acc1 = pose.up_upper() * kGravity_m_s2 + noise3(1.0) + noise3(acc_noise_m_s2);
+      const Vec3 acc2 = pose.up_fore() * kGravity_m_s2 + noise3(1.0) + noise3(acc_noise_m_s2);
+      // Q_i <- Q_i exp(gyr_i dt), so R = Q1^T Q2 <- exp(-gyr1 dt) R exp(gyr2 dt).
+      q_drifting_ = (Quat(rotation_vector(-gyr1 * kDt)) * q_drifting_ * Quat(rotation_vector(gyr2 * kDt))).normalized();
+      s = det.update(gyr1, acc1, gyr2, acc2, q_drifting_ * small_rotation(rel_noise_rad));
+    }
+    return s;
+  }
+
   // Sequenced, the last component first (x86-64's argument order; test_portable_inputs.hpp).
   Vec3 normal3() {
     const double z = normal();
@@ -164,6 +195,8 @@ class Feed {
   std::mt19937_64 gen_;
   Vec3 bias_upper_;
   Vec3 bias_fore_;
+  Quat q_drifting_ = Quat::Identity();
+  bool drifting_started_ = false;
 };
 
 // Tolerances: the zero's R(1<-2) error is ~0.1 deg / sqrt(100) per axis, the accel direction's
@@ -930,6 +963,87 @@ TEST(ZeroPose, JointModeRejectsAJointThatMovesSlowlyOrAtAll) {
     EXPECT_FALSE(joint_fast.has_zero()) << "seed " << seed;
     EXPECT_TRUE(s.check == StillCheck::joint_rotating || s.check == StillCheck::relative_rotation_changing);
   }
+}
+
+TEST(ZeroPose, JointModeAllowsTheFiltersBiasDriftGivenABiasEstimate) {
+  // A short rest (0.3 s, under the 0.5 s hold), then the arm turning as a whole with the joint held.
+  // The gyros carry a constant bias of 2 or 5 deg/s per axis, signs differing per axis and IMU, and
+  // R(1<-2) is what filters integrating them give: it drifts at -b1 + R b2 (4 to 17 deg/s), which
+  // the R(1<-2) checks alone take for a slow joint motion. With the bias the segments' rest gives,
+  // the joint-still zero is taken; a joint flexing at 3 deg/s is still not still.
+  ZeroPoseParams joint_params;
+  joint_params.joint_only = true;
+  const double signs[4][6] = {{1, -1, 1, -1, -1, 1}, {-1, 1, 1, 1, -1, -1}, {1, 1, -1, -1, 1, 1}, {-1, -1, -1, 1, 1, 1}};
+  for (double bias_deg_s : {2.0, 5.0}) {
+    for (uint64_t seed : {1u, 2u, 3u, 4u}) {
+      const double* sg = signs[seed - 1];
+      const Vec3 bias_upper = Vec3(sg[0], sg[1], sg[2]) * (bias_deg_s * kRadPerDeg);
+      const Vec3 bias_fore = Vec3(sg[3], sg[4], sg[5]) * (bias_deg_s * kRadPerDeg);
+      const std::string what = "bias " + std::to_string(bias_deg_s) + " deg/s, seed " + std::to_string(seed);
+      Feed feed(seed);
+      feed.set_bias(bias_upper, bias_fore);
+      auto segments = make_detector(ZeroPoseParams{});
+      for (int i = 0; i < 30; ++i) EXPECT_EQ(feed.still(*segments).check, StillCheck::still) << what;
+      ASSERT_FALSE(segments->has_zero()) << what;  // the rest is too short for the segments' zero
+      Vec3 estimate_upper = Vec3::Zero();
+      Vec3 estimate_fore = Vec3::Zero();
+      ASSERT_TRUE(segments->gyro_bias_candidate(estimate_upper, estimate_fore)) << what;
+      EXPECT_LT((estimate_upper - bias_upper).norm(), 0.1 * kRadPerDeg) << what;
+      EXPECT_LT((estimate_fore - bias_fore).norm(), 0.1 * kRadPerDeg) << what;
+
+      auto with_estimate = std::make_unique<ZeroPoseDetector>(joint_params);
+      auto without_estimate = std::make_unique<ZeroPoseDetector>(joint_params);
+      with_estimate->set_gyro_bias_estimate(estimate_upper, estimate_fore);
+      const Quat held = feed.pose.q_upper_from_fore();
+      int capture_sample = -1;
+      Quat captured = Quat::Identity();
+      for (int i = 0; i < 150; ++i) {
+        Feed copy = feed;  // the same samples for both detectors
+        const ZeroPoseStatus a = feed.turn_together_drifting(*with_estimate, 1, 40.0 * kRadPerDeg);
+        copy.turn_together_drifting(*without_estimate, 1, 40.0 * kRadPerDeg);
+        if (a.event == ZeroPoseEvent::captured && capture_sample < 0) {
+          capture_sample = i;
+          captured = with_estimate->zero_pose().q_upper_from_fore;
+        }
+      }
+      EXPECT_FALSE(without_estimate->has_zero()) << what;  // the drift taken for a joint motion
+      EXPECT_EQ(capture_sample, 49) << what;               // 0.5 s of a held joint
+      ASSERT_TRUE(with_estimate->has_zero()) << what;
+      EXPECT_FALSE(with_estimate->zero_pose().gyro_bias_valid) << what;
+      // The zero is the mean of the drifting R(1<-2) over its window (then refined with the run):
+      // at the capture, within the drift of 0.5 s.
+      const double drift_rad = (Quat(held) * bias_fore - bias_upper).norm() * 0.5;
+      EXPECT_LT(rotation_angle(captured, held), drift_rad) << what;
+
+      // The same with the joint flexing at 3 deg/s: the gyros less the bias see the turn.
+      Feed slow(seed);
+      slow.set_bias(bias_upper, bias_fore);
+      auto slow_segments = make_detector(ZeroPoseParams{});
+      for (int i = 0; i < 30; ++i) slow.still(*slow_segments);
+      ASSERT_TRUE(slow_segments->gyro_bias_candidate(estimate_upper, estimate_fore)) << what;
+      auto joint_slow = std::make_unique<ZeroPoseDetector>(joint_params);
+      joint_slow->set_gyro_bias_estimate(estimate_upper, estimate_fore);
+      slow.turn_together_drifting(*joint_slow, 300, 40.0 * kRadPerDeg, 3.0 * kRadPerDeg);
+      EXPECT_FALSE(joint_slow->has_zero()) << what;
+    }
+  }
+  // Segment mode has no bias estimate to take (and gives its bias candidate only from 0.25 s on).
+  Feed feed(5);
+  auto segments = make_detector(ZeroPoseParams{});
+  Vec3 u = Vec3::Zero();
+  Vec3 f = Vec3::Zero();
+  for (int i = 0; i < 24; ++i) feed.still(*segments);
+  EXPECT_FALSE(segments->gyro_bias_candidate(u, f));
+  feed.still(*segments);
+  EXPECT_TRUE(segments->gyro_bias_candidate(u, f));
+  auto joint = std::make_unique<ZeroPoseDetector>(joint_params);
+  EXPECT_FALSE(joint->gyro_bias_candidate(u, f));
+  joint->set_gyro_bias_estimate(Vec3::Constant(kNaN), f);
+  EXPECT_FALSE(joint->state().bias_estimate_valid);
+  joint->set_gyro_bias_estimate(u, f);
+  EXPECT_TRUE(joint->state().bias_estimate_valid);
+  joint->reset();
+  EXPECT_FALSE(joint->state().bias_estimate_valid);
 }
 
 }  // namespace

@@ -362,6 +362,13 @@ StillCheck BasicElbowTracker<kWindow>::update_joint_zero_pose(const PairedSample
   const bool active = params_.zero_pose_joint_still && !std::isfinite(params_.zero_at_t_s) &&
                       !zero_pose_.has_zero() && (!state_.zero_pose_valid || state_.zero_from_joint);
   if (!active) return StillCheck::bad_sample;
+  // The segments' latest still run of 0.25 s or more (its accelerometers back it) gives the gyro bias
+  // the joint detector allows R(1<-2)'s drift for; it stays once the segments move.
+  Vec3 bias_upper = Vec3::Zero();
+  Vec3 bias_fore = Vec3::Zero();
+  if (zero_pose_.gyro_bias_candidate(bias_upper, bias_fore)) {
+    joint_zero_pose_.set_gyro_bias_estimate(bias_upper, bias_fore);
+  }
   const ZeroPoseStatus joint =
       joint_zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
                               sample.fore.acc_m_s2, heading_.upper_from_fore_unturned());

@@ -23,6 +23,33 @@ inline double dot4(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
 }
 inline double norm4(const Eigen::Vector4d& a) { return std::sqrt(dot4(a, a)); }
 
+// Twice the vector part of q (x) conj(m / |m|), signed to w >= 0: the rotation from the mean m to q
+// in the frame q maps into (R(1<-2): IMU1), 2 sin(angle / 2) long. Scalar order (see sq3).
+Vec3 drift_from(const Eigen::Vector4d& q, const Eigen::Vector4d& m) {
+  const double inv = 1.0 / norm4(m);
+  const double w = (q(0) * m(0) + q(1) * m(1) + q(2) * m(2) + q(3) * m(3)) * inv;
+  Vec3 v((-q(0) * m(1) + q(1) * m(0) - q(2) * m(3) + q(3) * m(2)) * inv,
+         (-q(0) * m(2) + q(2) * m(0) - q(3) * m(1) + q(1) * m(3)) * inv,
+         (-q(0) * m(3) + q(3) * m(0) - q(1) * m(2) + q(2) * m(1)) * inv);
+  return (w < 0.0 ? -2.0 : 2.0) * v;
+}
+
+// Squared distance of the drift d from what a bias's drift p can explain: the orientation filters let
+// through between none and all of its tilt part and, separately, of its part about up (a unit
+// vector; zero: p as one part). All vectors in the same frame [rad].
+double unexplained_sq(const Vec3& d, const Vec3& p, const Vec3& up) {
+  const double p_up = p(0) * up(0) + p(1) * up(1) + p(2) * up(2);
+  const double d_up = d(0) * up(0) + d(1) * up(1) + d(2) * up(2);
+  const Vec3 p_tilt = p - p_up * up;
+  const Vec3 d_tilt = d - d_up * up;
+  const double e_up = d_up - std::clamp(d_up, std::min(0.0, p_up), std::max(0.0, p_up));
+  const double pp = sq3(p_tilt);
+  const double share = pp > 0.0 ? std::clamp((d_tilt(0) * p_tilt(0) + d_tilt(1) * p_tilt(1) +
+                                              d_tilt(2) * p_tilt(2)) / pp, 0.0, 1.0)
+                                : 0.0;
+  return e_up * e_up + sq3(d_tilt - share * p_tilt);
+}
+
 double positive_or(double value, double fallback) {
   return (std::isfinite(value) && value > 0.0) ? value : fallback;
 }
@@ -88,8 +115,12 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   coeffs_.gyro_average_samples =
       samples_in(params_.gyro_average_time_s, params_.sample_rate_hz, kZeroPoseMaxGyroAverageSamples);
   coeffs_.gyro_threshold_sq = params_.gyro_still_threshold_rad_s * params_.gyro_still_threshold_rad_s;
-  // Joint mode: w_r's constant part is -b1 + R b2, up to twice one gyro's bias.
-  coeffs_.gyro_bias_limit_rad_s = (params_.joint_only ? 2.0 : 1.0) * params_.gyro_bias_allowance_rad_s +
+  coeffs_.sample_period_s = 1.0 / params_.sample_rate_hz;
+  coeffs_.rotation_drift_limit_sq = params_.acc_tilt_threshold_rad * params_.acc_tilt_threshold_rad;
+  // Joint mode: w_r's constant part is -b1 + R b2. Each axis of b1 is within the allowance, but R b2
+  // can put all of |b2| (up to sqrt(3) allowances) on one axis: 1 + sqrt(3) allowances per axis.
+  constexpr double kSqrt3 = 1.7320508075688772;
+  coeffs_.gyro_bias_limit_rad_s = (params_.joint_only ? 1.0 + kSqrt3 : 1.0) * params_.gyro_bias_allowance_rad_s +
                                   params_.gyro_still_threshold_rad_s;
   coeffs_.gyro_spike_threshold_sq =
       params_.gyro_spike_threshold_rad_s * params_.gyro_spike_threshold_rad_s;
@@ -100,10 +131,13 @@ ZeroPoseDetector::ZeroPoseDetector(const ZeroPoseParams& params) : params_(param
   coeffs_.acc_norm_min_sq = acc_min * acc_min;
   coeffs_.acc_norm_max_sq = acc_max * acc_max;
   double sin_unused = 0.0;
-  portable_sincos(0.5 * params_.rotation_deviation_threshold_rad, sin_unused,
+  double half_sin = 0.0;
+  portable_sincos(0.5 * params_.rotation_deviation_threshold_rad, half_sin,
                   coeffs_.rotation_min_abs_dot);  // libm's cos differs across platforms
+  coeffs_.rotation_max_chord_sq = 4.0 * half_sin * half_sin;
   portable_sincos(params_.acc_tilt_threshold_rad, sin_unused, coeffs_.acc_tilt_min_cos);
-  portable_sincos(0.5 * params_.acc_tilt_threshold_rad, sin_unused, coeffs_.rotation_drift_min_abs_dot);
+  portable_sincos(0.5 * params_.acc_tilt_threshold_rad, half_sin, coeffs_.rotation_drift_min_abs_dot);
+  coeffs_.rotation_drift_max_chord_sq = 4.0 * half_sin * half_sin;
 }
 
 void ZeroPoseDetector::clear_run() {
@@ -117,6 +151,9 @@ void ZeroPoseDetector::clear_run() {
   state_.run_start_acc_upper_sum_m_s2.setZero();
   state_.run_start_acc_fore_sum_m_s2.setZero();
   state_.run_start_q_sum.setZero();
+  state_.run_start_rate_integral_sum_rad_s.setZero();
+  state_.run_drift_transport_s.setZero();
+  state_.run_start_drift_transport_sum_s.setZero();
   state_.run_gyr_upper_sum_rad_s.setZero();
   state_.run_gyr_fore_sum_rad_s.setZero();
   state_.run_samples = 0;
@@ -179,6 +216,29 @@ void ZeroPoseDetector::request_rezero() {
 
 void ZeroPoseDetector::request_capture() { state_.capture_requested = true; }
 
+void ZeroPoseDetector::set_gyro_bias_estimate(const Vec3& upper_rad_s, const Vec3& fore_rad_s) {
+  if (!params_.joint_only || !upper_rad_s.allFinite() || !fore_rad_s.allFinite()) return;
+  state_.bias_estimate_upper_rad_s = upper_rad_s;
+  state_.bias_estimate_fore_rad_s = fore_rad_s;
+  state_.bias_estimate_valid = true;
+}
+
+bool ZeroPoseDetector::gyro_bias_candidate(Vec3& upper_rad_s, Vec3& fore_rad_s) const {
+  const uint32_t newest = coeffs_.gyro_average_samples;
+  const uint32_t run = state_.run_samples;
+  if (params_.joint_only || run < newest || run == std::numeric_limits<uint32_t>::max()) return false;
+  if (run >= 2 * newest) {
+    // The short ring holds exactly the run's newest samples here (see write_zero).
+    const double settled = static_cast<double>(run - newest);
+    upper_rad_s = (state_.run_gyr_upper_sum_rad_s - state_.gyro_upper_sum_rad_s) / settled;
+    fore_rad_s = (state_.run_gyr_fore_sum_rad_s - state_.gyro_fore_sum_rad_s) / settled;
+  } else {
+    upper_rad_s = state_.run_gyr_upper_sum_rad_s / static_cast<double>(run);
+    fore_rad_s = state_.run_gyr_fore_sum_rad_s / static_cast<double>(run);
+  }
+  return true;
+}
+
 void ZeroPoseDetector::reset() {
   clear_run();
   clear_gyro();
@@ -188,6 +248,9 @@ void ZeroPoseDetector::reset() {
   state_.capture_requested = false;
   state_.sample_index = 0;
   state_.zero = ZeroPose{};
+  state_.bias_estimate_upper_rad_s.setZero();
+  state_.bias_estimate_fore_rad_s.setZero();
+  state_.bias_estimate_valid = false;
 }
 
 bool ZeroPoseDetector::gyro_changing(const Vec3& gyr, const Vec3& short_sum, const Vec3& window_sum) const {
@@ -237,16 +300,62 @@ StillCheck ZeroPoseDetector::classify(const Vec3& gyr_upper, const Vec3& acc_upp
       acc_tilted(state_.short_acc_fore_sum_m_s2, state_.run_start_acc_fore_sum_m_s2)) {
     return StillCheck::fore_acc_changing;
   }
-  return rotation_moved(q) ? StillCheck::relative_rotation_changing : StillCheck::still;
+  return rotation_moved(q, Vec3::Zero()) ? StillCheck::relative_rotation_changing : StillCheck::still;
 }
 
-bool ZeroPoseDetector::rotation_moved(const Eigen::Vector4d& q) const {
+bool ZeroPoseDetector::rotation_moved(const Eigen::Vector4d& q, const Vec3& relative_rate) const {
   // |q . mean| = cos(angle/2) between the two rotations; the aligned window sum is never near zero.
   const double sum_norm = norm4(state_.q_sum);
-  if (!(std::fabs(dot4(q, state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm)) return true;
-  if (!params_.joint_only || state_.run_samples < coeffs_.gyro_average_samples) return false;
-  const double start_norm = norm4(state_.run_start_q_sum);
-  return !(std::fabs(dot4(q, state_.run_start_q_sum)) >= coeffs_.rotation_drift_min_abs_dot * start_norm);
+  const bool off_window = !(std::fabs(dot4(q, state_.q_sum)) >= coeffs_.rotation_min_abs_dot * sum_norm);
+  bool off_start = false;
+  if (params_.joint_only && state_.run_samples >= coeffs_.gyro_average_samples) {
+    const double start_norm = norm4(state_.run_start_q_sum);
+    off_start = !(std::fabs(dot4(q, state_.run_start_q_sum)) >= coeffs_.rotation_drift_min_abs_dot * start_norm);
+  }
+  if (!off_window && !off_start) return false;
+  if (!params_.joint_only || !state_.bias_estimate_valid) return true;
+  // Joint mode with a bias estimate: with the joint still, the filters' R(1<-2) drifts at up to
+  // b_r = -b1 + R b2 (frame IMU1); their accelerometer (and magnetometer) corrections pull back part
+  // of it. A drift beyond a limit is the bias's only if it is within what b_r explains, and (since
+  // the run's start) the gyros less the bias see no turn of the joint beyond the limit.
+  const Vec3 bias_rate_rad_s = Vec3(Quat(q(0), q(1), q(2), q(3)) * state_.bias_estimate_fore_rad_s) -
+                               state_.bias_estimate_upper_rad_s;
+  const double up_norm = std::sqrt(sq3(state_.short_acc_upper_sum_m_s2));
+  const Vec3 up = up_norm > 0.0 ? Vec3(state_.short_acc_upper_sum_m_s2 / up_norm) : Vec3::Zero();
+  if (off_window) {
+    // The window's mean is that of its samples' times: (count + 1) / 2 samples before this one.
+    const double age_s = 0.5 * static_cast<double>(state_.window_count + 1) * coeffs_.sample_period_s;
+    if (unexplained_sq(drift_from(q, state_.q_sum), bias_rate_rad_s * age_s, up) >
+        coeffs_.rotation_max_chord_sq) {
+      return true;
+    }
+  }
+  if (!off_start) return false;
+  // Since the run's first gyro_average_samples samples: in IMU1's frame, the bias drift of a still
+  // joint is b_r integrated in the earth frame (it is each filter's own error that stays put in the
+  // earth frame, P' = b_r - w1 x P), so P = M b_r with M' = I - [w1]x M from the run's start; the
+  // drift since the reference is (M - mean M over the first samples) b_r, this sample's step
+  // counted as dt I.
+  const double n = static_cast<double>(coeffs_.gyro_average_samples);
+  const Mat3& m = state_.run_drift_transport_s;
+  const Mat3& m_start = state_.run_start_drift_transport_sum_s;
+  Vec3 bias_drift_rad = Vec3::Zero();
+  for (int r = 0; r < 3; ++r) {
+    double sum = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      const double since = m(r, c) - m_start(r, c) * (1.0 / n) + (r == c ? coeffs_.sample_period_s : 0.0);
+      sum += since * bias_rate_rad_s(c);
+    }
+    bias_drift_rad(r) = sum;
+  }
+  if (unexplained_sq(drift_from(q, state_.run_start_q_sum), bias_drift_rad, up) > coeffs_.rotation_drift_max_chord_sq) {
+    return true;
+  }
+  // The joint's turn as the gyros see it: the integral of w_r - b_r since then.
+  const Vec3 turn_rad = (state_.run_gyr_upper_sum_rad_s + relative_rate -
+                         state_.run_start_rate_integral_sum_rad_s * (1.0 / n)) * coeffs_.sample_period_s -
+                        bias_drift_rad;
+  return sq3(turn_rad) > coeffs_.rotation_drift_limit_sq;
 }
 
 StillCheck ZeroPoseDetector::classify_joint(const Vec3& relative_rate, const Eigen::Vector4d& q) const {
@@ -255,17 +364,39 @@ StillCheck ZeroPoseDetector::classify_joint(const Vec3& relative_rate, const Eig
     return StillCheck::joint_rotating;
   }
   if (state_.window_count == 0) return StillCheck::still;
-  return rotation_moved(q) ? StillCheck::relative_rotation_changing : StillCheck::still;
+  return rotation_moved(q, relative_rate) ? StillCheck::relative_rotation_changing : StillCheck::still;
 }
 
 void ZeroPoseDetector::push_still(const Eigen::Vector4d& q, const Vec3& acc_upper,
-                                  const Vec3& acc_fore, const Vec3& gyr_upper, const Vec3& gyr_fore) {
+                                  const Vec3& acc_fore, const Vec3& gyr_upper, const Vec3& gyr_fore,
+                                  const Vec3& upper_rate_rad_s) {
+  if (params_.joint_only) {
+    // M <- M + (I - [w1]x M) dt: the bias drift's transport, as IMU1 turns (see rotation_moved).
+    Mat3& m = state_.run_drift_transport_s;
+    const Mat3 prev = m;
+    const double dt = coeffs_.sample_period_s;
+    for (int c = 0; c < 3; ++c) {
+      const double x = prev(0, c);
+      const double y = prev(1, c);
+      const double z = prev(2, c);
+      const Vec3& w = upper_rate_rad_s;
+      m(0, c) = x - (w(1) * z - w(2) * y) * dt;
+      m(1, c) = y - (w(2) * x - w(0) * z) * dt;
+      m(2, c) = z - (w(0) * y - w(1) * x) * dt;
+      m(c, c) += dt;
+    }
+    if (state_.run_samples < coeffs_.gyro_average_samples) state_.run_start_drift_transport_sum_s += m;
+  }
   if (state_.run_samples < coeffs_.gyro_average_samples) {
     state_.run_start_acc_upper_sum_m_s2 += acc_upper;
     state_.run_start_acc_fore_sum_m_s2 += acc_fore;
   }
   state_.run_gyr_upper_sum_rad_s += gyr_upper;
   state_.run_gyr_fore_sum_rad_s += gyr_fore;
+  // Joint mode: gyr_upper is w_r, and its run sum (times the sample period) its integral so far.
+  if (state_.run_samples < coeffs_.gyro_average_samples) {
+    state_.run_start_rate_integral_sum_rad_s += state_.run_gyr_upper_sum_rad_s;
+  }
   // q and -q are the same rotation: align to the window before summing, or the mean cancels.
   const Eigen::Vector4d aligned = (state_.window_count > 0 && dot4(q, state_.q_sum) < 0.0) ? -q : q;
   if (state_.run_samples < coeffs_.gyro_average_samples) state_.run_start_q_sum += aligned;
@@ -414,7 +545,7 @@ ZeroPoseStatus ZeroPoseDetector::update(const Vec3& gyr_upper_rad_s, const Vec3&
   // ends, unless a capture was requested, which then takes this sample alone.
   if (check != StillCheck::still) clear_run();
   if (still_by_itself || state_.capture_requested) {
-    push_still(q, acc_upper_m_s2, acc_fore_m_s2, gyr_upper, gyr_fore);
+    push_still(q, acc_upper_m_s2, acc_fore_m_s2, gyr_upper, gyr_fore, gyr_upper_rad_s);
   }
   return make_status(check, capture_or_refine());
 }

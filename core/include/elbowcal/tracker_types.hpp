@@ -101,7 +101,9 @@ struct TrackerParams {
   double zero_at_t_s = std::numeric_limits<double>::quiet_NaN();
   /// Before any zero pose, also accept a still stretch of the joint alone (the arm turning or moving
   /// as a whole, the elbow held: ZeroPoseParams::joint_only) when the segments are not resting
-  /// together at that moment; its zero seeds no gyro bias. Default true.
+  /// together at that moment; its zero seeds no gyro bias. The segments' latest still stretch of
+  /// 0.25 s or more gives it the gyro bias whose drift of the filters' R(1<-2) it allows
+  /// (ZeroPoseDetector::set_gyro_bias_estimate). Default true.
   bool zero_pose_joint_still = true;
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).

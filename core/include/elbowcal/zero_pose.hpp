@@ -25,10 +25,30 @@
 // Joint mode (joint_only): only the joint must be still, the arm may move as a whole (a wearer who
 // turns, a robot arm moving its base). A sample is still when the relative rate
 // w_r = -w1 + R(1<-2) w2, averaged over gyro_average_time_s, stays within gyro_still_threshold_rad_s
-// of the window's mean (a constant bias difference, up to twice the allowance, is still), no single
-// w_r is a spike, and R(1<-2) is within rotation_deviation_threshold_rad of the window's mean and
+// of the window's mean (a constant bias difference is still: up to 1 + sqrt(3) allowances per axis,
+// since R b2 can turn all of b2 onto one axis), no single w_r is a spike, and R(1<-2) is within
+// rotation_deviation_threshold_rad of the window's mean and
 // within acc_tilt_threshold_rad of the run's first gyro_average_time_s (the joint's slow drift). The
 // accelerometer checks are skipped; its zero carries no gyro bias (gyro_bias_valid false).
+// R(1<-2) comes from orientation filters that integrate the biased gyros: with the joint still it
+// drifts at w_r's constant part b_r = -b1 + R b2, which the two R(1<-2) checks take for a slow joint
+// motion (2 deg/s of bias difference drifts 0.5 deg in 0.25 s: OpenAXES circle-150 with 1.5-2.5
+// deg/s per axis lost its joint zero so). To the gyros and R(1<-2) alone such a drift and a steady
+// slow joint motion look the same; a bias estimate from a stretch where the accelerometers confirm
+// that both segments were still tells them apart: set_gyro_bias_estimate() (the tracker passes the
+// segments' detector's gyro_bias_candidate(), also from a rest shorter than the hold). With one, a
+// sample that fails an R(1<-2) check is still if, for each failed check,
+//   - R(1<-2)'s drift from the reference is within the check's limit of what the bias explains: the
+//     filters' accelerometer (and magnetometer) corrections pull back between none and all of its
+//     tilt part and of its part about the upper arm's up direction, so any share of each counts;
+//     the bias's drift is b_r times the time since the window's mean, and since the run's first
+//     gyro_average_time_s b_r integrated in the earth frame (each filter's error stays put there
+//     while its segment turns): M b_r with M' = I - [w1]x M from the run's start;
+//   - and, against the run's first gyro_average_time_s, the joint's turn as the gyros see it less
+//     the bias, the integral of w_r minus the bias's drift, is within acc_tilt_threshold_rad: a
+//     joint that really moves, even against the bias's direction, still fails.
+// The estimate only ever keeps a sample still that failed without it. Without one (and in segment
+// mode) the checks are as above.
 //
 // capture_now() takes the zero pose at once from what is still (the current window) or, when nothing
 // is, from the single current sample: an explicit zero-pose time for recordings made without a rest.
@@ -101,7 +121,7 @@ struct ZeroPoseCoefficients {
   uint32_t hold_samples = 100;            ///< round(hold_time_s * rate), in [1, kMax] [samples]
   uint32_t gyro_average_samples = 25;     ///< round(gyro_average_time_s * rate), in [1, kMax] [samples]
   double gyro_threshold_sq = 0.0;         ///< gyro_still_threshold^2 [(rad/s)^2]
-  double gyro_bias_limit_rad_s = 0.0;     ///< allowance + still threshold, per axis [rad/s]
+  double gyro_bias_limit_rad_s = 0.0;     ///< allowance (joint mode: 1 + sqrt(3) of them) + still threshold, per axis [rad/s]
   double acc_tilt_min_cos = 0.0;          ///< cos(acc_tilt_threshold) [1]
   double gyro_spike_threshold_sq = 0.0;   ///< gyro_spike_threshold^2 [(rad/s)^2]
   double acc_deviation_threshold_sq = 0.0;  ///< [(m/s^2)^2]
@@ -109,6 +129,10 @@ struct ZeroPoseCoefficients {
   double acc_norm_max_sq = 0.0;           ///< (g + tolerance)^2 [(m/s^2)^2]
   double rotation_min_abs_dot = 0.0;      ///< cos(rotation_deviation_threshold/2): |q . mean| bound [1]
   double rotation_drift_min_abs_dot = 0.0;  ///< joint mode: cos(acc_tilt_threshold/2), |q . run start| bound [1]
+  double sample_period_s = 0.01;          ///< 1 / sample_rate_hz: the time per sample of the drift [s]
+  double rotation_drift_limit_sq = 0.0;   ///< joint mode with a bias estimate: acc_tilt_threshold^2 [rad^2]
+  double rotation_max_chord_sq = 0.0;     ///< (2 sin(rotation_deviation_threshold/2))^2 [rad^2]
+  double rotation_drift_max_chord_sq = 0.0;  ///< (2 sin(acc_tilt_threshold/2))^2 [rad^2]
 };
 
 /// Why a sample did or did not count as still (first failing check, upper arm checked first).
@@ -203,6 +227,18 @@ struct ZeroPoseState {
   Vec3 run_start_acc_fore_sum_m_s2 = Vec3::Zero();
   /// Joint mode: the aligned R(1<-2) summed over the run's first gyro_average_samples samples.
   Eigen::Vector4d run_start_q_sum = Eigen::Vector4d::Zero();
+  /// Joint mode: the sum, over the run's first gyro_average_samples samples, of the run's w_r sum up
+  /// to and with each (w_r's integral, over the sample period) [rad/s].
+  Vec3 run_start_rate_integral_sum_rad_s = Vec3::Zero();
+  /// Joint mode: M, the integral since the run's start of the transport of IMU1's frame
+  /// (M' = I - [w1]x M), so that M b_r is a still joint's bias drift [s]; and its sum over the run's
+  /// first gyro_average_samples samples [s].
+  Mat3 run_drift_transport_s = Mat3::Zero();
+  Mat3 run_start_drift_transport_sum_s = Mat3::Zero();
+  /// Joint mode: each IMU's gyro bias from set_gyro_bias_estimate() [rad/s] (valid when the flag is).
+  Vec3 bias_estimate_upper_rad_s = Vec3::Zero();
+  Vec3 bias_estimate_fore_rad_s = Vec3::Zero();
+  bool bias_estimate_valid = false;
   uint32_t run_samples = 0;             ///< still samples since the run began
   uint32_t consecutive_bad_samples = 0; ///< NaN/Inf samples in a row
   bool run_captured = false;    ///< the current run produced the current zero (refining allowed)
@@ -237,8 +273,17 @@ class ZeroPoseDetector {
   /// that sample alone when it is not still. Works whether a zero exists or not; the zero is
   /// refined while the run it starts goes on.
   void request_capture();
-  /// Forget everything (no zero, no run).
+  /// Forget everything (no zero, no run, no bias estimate).
   void reset();
+  /// Joint mode: each IMU's gyro bias [rad/s], estimated elsewhere (the segments' still run,
+  /// gyro_bias_candidate()); the R(1<-2) checks then allow the drift it predicts (see the file
+  /// comment). Kept until the next call or reset(); ignored in segment mode. Non-finite: ignored.
+  void set_gyro_bias_estimate(const Vec3& upper_rad_s, const Vec3& fore_rad_s);
+  /// Segment mode: true while the current still run holds at least gyro_average_samples samples, with
+  /// each IMU's mean gyro over it [rad/s] (the run less its newest gyro_average_samples once it holds
+  /// twice that, as ZeroPose::gyro_bias_*): the bias candidate its accelerometer checks back. False in
+  /// joint mode and between runs (the outputs are then left alone).
+  bool gyro_bias_candidate(Vec3& upper_rad_s, Vec3& fore_rad_s) const;
 
   bool has_zero() const { return state_.has_zero; }
   bool rezero_pending() const { return state_.rezero_pending; }
@@ -253,7 +298,7 @@ class ZeroPoseDetector {
   StillCheck classify(const Vec3& gyr_upper, const Vec3& acc_upper, const Vec3& gyr_fore,
                       const Vec3& acc_fore, const Eigen::Vector4d& q) const;
   StillCheck classify_joint(const Vec3& relative_rate, const Eigen::Vector4d& q) const;
-  bool rotation_moved(const Eigen::Vector4d& q) const;
+  bool rotation_moved(const Eigen::Vector4d& q, const Vec3& relative_rate) const;
   bool gyro_changing(const Vec3& gyr, const Vec3& short_sum, const Vec3& window_sum) const;
   bool acc_tilted(const Vec3& short_sum, const Vec3& run_start_sum) const;
   void push_gyro(const Vec3& gyr_upper, const Vec3& gyr_fore, const Vec3& acc_upper, const Vec3& acc_fore);
@@ -262,7 +307,7 @@ class ZeroPoseDetector {
   void clear_gyro();
   void clear_run();
   void push_still(const Eigen::Vector4d& q, const Vec3& acc_upper, const Vec3& acc_fore,
-                  const Vec3& gyr_upper, const Vec3& gyr_fore);
+                  const Vec3& gyr_upper, const Vec3& gyr_fore, const Vec3& upper_rate_rad_s);
   void write_zero();
   ZeroPoseStatus make_status(StillCheck check, ZeroPoseEvent event) const;
 
