@@ -5,6 +5,9 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
 #include <limits>
 #include <memory>
 #include <new>
@@ -463,6 +466,57 @@ TEST(Tracker, TickDoesNotAllocateWithTheSoftTissueLowPass) {
   TrackerParams params;
   params.window_wobble_share = 0.0;  // engaged from the start, on both windows, through the hand-over
   expect_ticks_do_not_allocate(params);
+}
+
+// OpenAXES circle-150 (../shared/data/rig, docs/real-rigs.md): a 0.41 s rest, shorter than the 0.5 s
+// hold, then the robot turns the whole arm with the hinge still; its joint-still zero is at 0.49 s.
+// With a constant gyro bias of 1.5-2.5 deg/s per axis added (another per IMU), the filters' R(1<-2)
+// drifts at 4.4 deg/s; the joint detector allows that drift against the bias of the short rest and
+// takes the zero at the same time (before, only after all motion, at 31.9 s).
+TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
+  const std::string path = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/rig/openaxes_circle-150.csv";
+  std::ifstream in(path);
+  if (!in) GTEST_SKIP() << "no " << path;
+  std::vector<PairedSample> samples;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 't') continue;  // comments, header
+    std::stringstream ss(line);
+    std::string field;
+    double v[13];
+    for (double& x : v) {
+      ASSERT_TRUE(static_cast<bool>(std::getline(ss, field, ','))) << path;
+      x = std::strtod(field.c_str(), nullptr);
+    }
+    PairedSample p;
+    p.t_s = v[0];
+    p.upper.gyr_rad_s = Vec3(v[1], v[2], v[3]);
+    p.upper.acc_m_s2 = Vec3(v[4], v[5], v[6]);
+    p.fore.gyr_rad_s = Vec3(v[7], v[8], v[9]);
+    p.fore.acc_m_s2 = Vec3(v[10], v[11], v[12]);
+    samples.push_back(p);
+  }
+  ASSERT_EQ(samples.size(), 4282U);
+  TrackerParams params;
+  params.sample_rate_hz = 125.0;
+  const Vec3 bias_upper = Vec3(2.0, -1.5, 2.5) * kRadPerDeg;
+  const Vec3 bias_fore = Vec3(-2.5, -2.0, 1.5) * kRadPerDeg;
+  for (bool biased : {false, true}) {
+    auto tracker = std::make_unique<ElbowTracker>(params);
+    for (PairedSample p : samples) {
+      if (biased) {
+        p.upper.gyr_rad_s += bias_upper;
+        p.fore.gyr_rad_s += bias_fore;
+      }
+      tracker->tick(p);
+    }
+    const TrackerSummary& s = tracker->summary();
+    ASSERT_TRUE(s.zero_pose_taken) << "biased " << biased;
+    EXPECT_TRUE(s.zero_pose_joint_still) << "biased " << biased;
+    EXPECT_GT(s.zero_pose_t_s, 0.45) << "biased " << biased;
+    EXPECT_LT(s.zero_pose_t_s, 0.55) << "biased " << biased;
+    EXPECT_TRUE(s.motion_started) << "biased " << biased;
+  }
 }
 
 }  // namespace
