@@ -382,6 +382,9 @@ StillCheck BasicElbowTracker<kWindow>::update_joint_zero_pose(const PairedSample
   Vec3 bias_fore = Vec3::Zero();
   if (zero_pose_.gyro_bias_candidate(bias_upper, bias_fore)) {
     joint_zero_pose_.set_gyro_bias_estimate(bias_upper, bias_fore);
+    state_.segments_bias_valid = true;
+    state_.segments_bias_upper_rad_s = bias_upper;
+    state_.segments_bias_fore_rad_s = bias_fore;
   }
   const ZeroPoseStatus joint =
       joint_zero_pose_.update(sample.upper.gyr_rad_s, sample.upper.acc_m_s2, sample.fore.gyr_rad_s,
@@ -398,12 +401,20 @@ StillCheck BasicElbowTracker<kWindow>::update_joint_zero_pose(const PairedSample
 
 template <int kWindow>
 void BasicElbowTracker<kWindow>::take_zero_pose(const ZeroPose& zero, ZeroPoseEvent event, double t_s) {
-  if (zero.gyro_bias_valid) heading_.seed_gyro_bias(zero.gyro_bias_upper_rad_s, zero.gyro_bias_fore_rad_s);
-  // A still pose: its inclination from the accelerometers (the filters' still carries the bias
-  // integrated before the seed above). The joint-only pose moves, so its accelerometers do too.
-  const Mat3 zero_r = params_.zero_pose_gravity_aligned && zero.gyro_bias_valid
-                          ? gravity_aligned(zero.r_upper_from_fore, zero.acc_dir_upper, zero.acc_dir_fore)
-                          : zero.r_upper_from_fore;
+  // A joint-still zero has no bias of its own (its segments move); the segments' short rest before
+  // it, if any, has one, which the filters would otherwise run without.
+  if (zero.gyro_bias_valid) {
+    heading_.seed_gyro_bias(zero.gyro_bias_upper_rad_s, zero.gyro_bias_fore_rad_s);
+  } else if (state_.segments_bias_valid && event == ZeroPoseEvent::captured) {
+    heading_.seed_gyro_bias(state_.segments_bias_upper_rad_s, state_.segments_bias_fore_rad_s);
+  }
+  // The start's still pose: its inclination from the accelerometers (the filters' still carries the
+  // bias integrated before the seed above). The joint-only pose moves, so its accelerometers do too;
+  // a re-zero after motion meets filters whose bias has long been estimated, and its angles must
+  // read zero at once in the pose it was taken in.
+  const bool align = params_.zero_pose_gravity_aligned && zero.gyro_bias_valid && !summary_.motion_started;
+  const Mat3 zero_r = align ? gravity_aligned(zero.r_upper_from_fore, zero.acc_dir_upper, zero.acc_dir_fore)
+                            : zero.r_upper_from_fore;
   state_.zero_raw_upper_from_fore = zero_r;
   state_.zero_upper_from_fore = zero_r;
   state_.zero_acc_dir_fore = zero.acc_dir_fore;

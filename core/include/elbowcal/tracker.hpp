@@ -73,6 +73,11 @@ struct TrackerInternalState {
   bool zero_pose_valid = false;
   bool zero_at_requested = false;  ///< TrackerParams::zero_at_t_s has been reached
   bool zero_from_joint = false;    ///< the zero in use came from the joint-still detector
+  /// The segments' latest still run's mean gyros (ZeroPoseDetector::gyro_bias_candidate), seeded
+  /// into the filters by a joint-still zero, which has no bias of its own [rad/s].
+  bool segments_bias_valid = false;
+  Vec3 segments_bias_upper_rad_s = Vec3::Zero();
+  Vec3 segments_bias_fore_rad_s = Vec3::Zero();
   Mat3 zero_upper_from_fore = Mat3::Identity();
   Vec3 zero_acc_dir_fore = Vec3::UnitZ();
   Mat3 zero_raw_upper_from_fore = Mat3::Identity();  ///< R1^T R2 at the zero pose (delta = 0)

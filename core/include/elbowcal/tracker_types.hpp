@@ -105,9 +105,10 @@ struct TrackerParams {
   /// 0.25 s or more gives it the gyro bias whose drift of the filters' R(1<-2) it allows
   /// (ZeroPoseDetector::set_gyro_bias_estimate). Default true.
   bool zero_pose_joint_still = true;
-  /// A still zero pose (not the joint-only one): turn its R(1<-2) by the least rotation that makes
-  /// it carry IMU2's mean accelerometer direction onto IMU1's, so that its inclination is gravity's,
-  /// not the filters' (which integrate the gyro bias until the zero pose seeds it). Default true.
+  /// The still zero pose before the motion starts (not the joint-only one, not a re-zero): turn its
+  /// R(1<-2) by the least rotation that makes it carry IMU2's mean accelerometer direction onto
+  /// IMU1's, so that its inclination is gravity's, not the filters' (which integrate the gyro bias
+  /// until the zero pose seeds it). Default true.
   bool zero_pose_gravity_aligned = true;
   /// Flexion sign: decided at convergence from the mean raw flexion since the zero pose; needs at
   /// least this mean excursion to trust it [deg], default 5 (otherwise the estimator's sign stays).
