@@ -45,22 +45,31 @@ def fail(message):
 def read_recording(path):
     try:
         with open(path) as f:
-            lines = [line for line in f if not line.startswith("#")]
+            lines = [(number, line) for number, line in enumerate(f, start=1) if not line.startswith("#")]
     except OSError as e:
         fail(f"{path}: {e.strerror}")
-    header = lines[0].strip().split(",")
+    if not lines:
+        fail(f"{path}: no header line")
+    header_line, header_text = lines[0]
+    header = header_text.strip().split(",")
     need = ["t", "flexion_true_deg", "pronation_true_deg"] + [f"gyr{i}_{a}" for i in (1, 2) for a in "xyz"]
     for name in need:
         if name not in header:
-            fail(f"{path}: line 1: no column '{name}'")
+            fail(f"{path}: line {header_line}: no column '{name}'")
     index = {name: header.index(name) for name in need}
     rows = []
-    for number, line in enumerate(lines[1:], start=2):
+    for number, line in lines[1:]:
         cells = line.strip().split(",")
-        try:
-            rows.append([float(cells[index[name]]) for name in need])
-        except (ValueError, IndexError):
-            fail(f"{path}: a data row ({number} without the comment lines): not a number in {need}")
+        row = []
+        for name in need:
+            column = index[name] + 1
+            try:
+                row.append(float(cells[index[name]]))
+            except IndexError:
+                fail(f"{path}: line {number}, column {column} ({name}): missing")
+            except ValueError:
+                fail(f"{path}: line {number}, column {column} ({name}): not a number: '{cells[index[name]]}'")
+        rows.append(row)
     data = np.array(rows)
     return {name: data[:, k] for k, name in enumerate(need)}
 

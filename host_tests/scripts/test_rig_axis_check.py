@@ -121,5 +121,21 @@ class RigAxisCheck(unittest.TestCase):
         self.assertIn("R0_optical", proc.stderr)
 
 
+class RigAxisCheckBadInput(unittest.TestCase):
+    def test_a_bad_cell_is_named_by_file_line_and_column(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            path = write_recording(tmp, "badcell")
+            with open(path) as f:
+                lines = f.readlines()
+            cells = lines[5].split(",")
+            cells[2] = "x"  # gyr1_y of the fourth data row: file line 6
+            lines[5] = ",".join(cells)
+            with open(path, "w") as f:
+                f.writelines(lines)
+            proc, _ = run(path)
+        self.assertEqual(proc.returncode, 2)
+        self.assertIn("badcell.csv: line 6, column 3 (gyr1_y): not a number", proc.stderr)
+
+
 if __name__ == "__main__":
     unittest.main()
