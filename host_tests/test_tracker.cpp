@@ -565,5 +565,66 @@ TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
   }
 }
 
+// A RING rig recording (../shared/data/rig, 40 Hz; columns t, gyr1_*, acc1_*, gyr2_*, acc2_*, then the
+// truth): its samples, or none when the file is absent.
+std::vector<PairedSample> read_ring_recording(const std::string& path) {
+  std::vector<PairedSample> samples;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 't') continue;  // comments, header
+    std::stringstream ss(line);
+    std::string field;
+    double v[13];
+    for (double& x : v) {
+      if (!std::getline(ss, field, ',')) return {};
+      x = std::strtod(field.c_str(), nullptr);
+    }
+    PairedSample p;
+    p.t_s = v[0];
+    p.upper.gyr_rad_s = Vec3(v[1], v[2], v[3]);
+    p.upper.acc_m_s2 = Vec3(v[4], v[5], v[6]);
+    p.fore.gyr_rad_s = Vec3(v[7], v[8], v[9]);
+    p.fore.acc_m_s2 = Vec3(v[10], v[11], v[12]);
+    samples.push_back(p);
+  }
+  return samples;
+}
+
+double angle_between_lines_deg(const Vec3& a, const Vec3& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * kDegPerRad;
+}
+
+// RING rigid s2s4 (docs/real-rigs.md): a rigid 2-DoF joint whose first hinge has ~3 deg of play,
+// which no motion removes from the fit's residual (ratio ~0.1 against ~0.015 on s3s5). The formal
+// std-devs grow with that residual and stayed above the 0.79 deg gate all 63 s: no angle at all.
+// On rigid mounts the gate widens with the misfit (converged_std_misfit_ratio): it converges, with
+// the axes within 4 deg of the optical fit's (the .ref.json's axis1_imu_est, axis2_imu_est). The
+// same joint on foam (nonrigid s2s4: 27% of the gyro power above 5.5 Hz) keeps the strict gate:
+// widened, it gave 4 confident rows 15-20 deg off, the foam's overshoot in fast flexions.
+TEST(Tracker, AJointWithPlayConvergesOnRigidMountsButNotOnWobblingOnes) {
+  const std::string dir = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/rig/";
+  const std::vector<PairedSample> rigid = read_ring_recording(dir + "ring_t1_rigid_s2s4_6d.csv");
+  const std::vector<PairedSample> foam = read_ring_recording(dir + "ring_t1_nonrigid_s2s4_6d.csv");
+  if (rigid.empty() || foam.empty()) GTEST_SKIP() << "no RING s2s4 recordings in " << dir;
+  TrackerParams params;
+  params.sample_rate_hz = 40.0;
+
+  auto tracker = std::make_unique<ElbowTracker>(params);
+  int tracking_rows = 0;
+  for (const PairedSample& p : rigid) tracking_rows += tracker->tick(p).state == TrackerState::tracking;
+  EXPECT_TRUE(tracker->summary().converged);
+  EXPECT_GT(tracking_rows, static_cast<int>(rigid.size()) / 2);
+  EXPECT_LT(angle_between_lines_deg(tracker->axis_estimator().flexion_axis(), Vec3(0.999995, -0.002697, 0.00132)), 4.0);
+  EXPECT_LT(angle_between_lines_deg(tracker->axis_estimator().pronation_axis(), Vec3(-0.018875, 0.999623, -0.019917)), 4.0);
+  EXPECT_GT(tracker->axis_estimator().residual_ratio(), 0.05);  // the misfit that widened the gate
+
+  tracker = std::make_unique<ElbowTracker>(params);
+  for (const PairedSample& p : foam) tracker->tick(p);
+  EXPECT_TRUE(tracker->summary().window_low_pass_engaged);
+  EXPECT_GT(tracker->summary().window_high_frequency_share, params.window_wobble_share);
+  EXPECT_FALSE(tracker->summary().converged);
+}
+
 }  // namespace
 }  // namespace elbowcal

@@ -309,6 +309,7 @@ HoldReason BasicElbowTracker<kWindow>::step_axis_window(double t_s) {
   if (!ready) return last_window_hold_;
   stepping_window().push(w.gyr_upper_rad_s, w.gyr_fore_rad_s, w.q_upper, w.q_fore);
   stepping_window().set_heading_corroborated(heading_.heading_corroborated());
+  stepping_window().set_rigid_mounts(stepping_low_pass_.rigid_mounts());
   const AxisStepReport step = stepping_window().step();
   last_window_hold_ = step.updated ? HoldReason::none : step.hold;
   return last_window_hold_;

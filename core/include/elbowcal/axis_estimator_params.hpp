@@ -91,6 +91,16 @@ struct JointAxisEstimatorParams {
   double max_step_rad = 0.5;
   /// converged(): both formal axis std-devs below this [deg]; default 0.5.
   double converged_std_deg = 0.5;
+  /// converged(), rigid mounts only (set_rigid_mounts): above this residual ratio the std-dev gate
+  /// and its release grow in proportion to the ratio, up to converged_std_misfit_max_factor times
+  /// [1]; default 0.05, 0 disables. The formal std-dev grows with the residual, and on a rigid mount
+  /// a residual no motion removes is the joint's own misfit (play, a joint that is not quite two
+  /// hinges): the axes are then as determined as that joint allows, and the quality reports the
+  /// larger std-dev. A mount that wobbles also moves its sensor against the segment in ways the
+  /// std-dev does not see (RING foam: confident rows 15-20 deg off), so it keeps the strict gate.
+  double converged_std_misfit_ratio = 0.05;
+  /// converged(): the largest such growth of the std-dev gate [1]; default 3.
+  double converged_std_misfit_max_factor = 3.0;
   /// converged(): the accepted step moved each axis by less than this [deg]; default 0.1.
   double converged_step_deg = 0.1;
   /// converged(): RMS residual / RMS |w_r| below this (does the data fit a 2-DoF joint?) [1]; 0.2.

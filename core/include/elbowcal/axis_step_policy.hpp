@@ -110,6 +110,8 @@ struct AxisPolicyState {
   bool converged = false;               ///< see JointAxisEstimatorParams::converged_*
   /// Input of the coming steps: an independent source agrees with delta (set_heading_corroborated).
   bool heading_corroborated = false;
+  /// Input of the coming steps: the sensors sit rigidly on their segments (set_rigid_mounts).
+  bool rigid_mounts = false;
   HoldReason last_hold = HoldReason::window_filling;  ///< reason of the last hold
 };
 
@@ -152,6 +154,10 @@ class AxisStepPolicy {
   /// Heading estimated: an independent source (the magnetometers) agrees with delta now, so that
   /// fewer moving samples suffice for convergence (heading_corroborated_min_moving_samples).
   void set_heading_corroborated(bool corroborated) { state_.heading_corroborated = corroborated; }
+
+  /// The sensors sit rigidly on their segments (no wobble measured), so that a residual the joint
+  /// model cannot fit widens the std-dev gate (converged_std_misfit_ratio). Default false: strict.
+  void set_rigid_mounts(bool rigid) { state_.rigid_mounts = rigid; }
 
   /// Forget the estimate; the next motion starts a new multi-start search.
   void reset() {
@@ -567,8 +573,8 @@ class AxisStepPolicy {
     update_heading_output();
     if (state_.searching || stepped != state_.best) return;
     ++state_.steps_since_search;
-    const bool good = state_.flexion_std_deg < params_.converged_std_deg &&
-                      state_.pronation_std_deg < params_.converged_std_deg &&
+    const double std_gate_deg = converged_std_gate_deg();
+    const bool good = state_.flexion_std_deg < std_gate_deg && state_.pronation_std_deg < std_gate_deg &&
                       state_.residual_ratio < params_.converged_residual_ratio_max &&
                       (!updated || moved_rad * kDegPerRad < params_.converged_step_deg) &&
                       (!estimating_heading() || ev.moving_samples >= heading_moving_samples_needed());
@@ -578,8 +584,8 @@ class AxisStepPolicy {
     if (state_.converged && updated) information_.update_reference(!was_converged, params_);
     if (state_.converged && updated) update_axis_prior(h.flexion, h.pronation, n);
     // Release with hysteresis: clearly bad fit or uncertainty while updating.
-    if (state_.converged && (state_.flexion_std_deg > 2.0 * params_.converged_std_deg ||
-                             state_.pronation_std_deg > 2.0 * params_.converged_std_deg ||
+    if (state_.converged && (state_.flexion_std_deg > 2.0 * std_gate_deg ||
+                             state_.pronation_std_deg > 2.0 * std_gate_deg ||
                              state_.residual_ratio > 2.0 * params_.converged_residual_ratio_max)) {
       state_.converged = false;
       state_.converged_run = 0;
@@ -589,6 +595,16 @@ class AxisStepPolicy {
                                state_.residual_ratio > params_.converged_residual_ratio_max))) {
       start_search(true);  // the current estimate is one of the starts: a restart cannot lose it
     }
+  }
+
+  // The std-dev gate: converged_std_deg, widened on rigid mounts by the joint's misfit.
+  double converged_std_gate_deg() const {
+    const double ratio_ref = params_.converged_std_misfit_ratio;
+    if (!state_.rigid_mounts || !(ratio_ref > 0.0) || !(state_.residual_ratio > ratio_ref)) {
+      return params_.converged_std_deg;
+    }
+    const double max_factor = std::max(1.0, params_.converged_std_misfit_max_factor);
+    return params_.converged_std_deg * std::min(state_.residual_ratio / ratio_ref, max_factor);
   }
 
   int heading_moving_samples_needed() const {

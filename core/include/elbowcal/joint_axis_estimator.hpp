@@ -107,6 +107,8 @@ class JointAxisEstimator {
 
   /// Heading estimated: an independent source agrees with delta (see AxisStepPolicy).
   void set_heading_corroborated(bool corroborated) { policy_.set_heading_corroborated(corroborated); }
+  /// The sensors sit rigidly on their segments: AxisStepPolicy::set_rigid_mounts.
+  void set_rigid_mounts(bool rigid) { policy_.set_rigid_mounts(rigid); }
 
   /// Unit flexion axis in IMU1 coordinates (sign arbitrary). e_x before the first estimate.
   const Vec3& flexion_axis() const { return policy_.state().flexion_axis; }

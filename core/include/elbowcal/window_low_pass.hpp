@@ -67,6 +67,10 @@ class WindowLowPass {
   bool engaged() const { return engaged_; }
   /// The rates' power above the cutoff over all of it, averaged over moving samples [1].
   double high_frequency_share() const { return power_all_ > 0.0 ? power_high_ / power_all_ : 0.0; }
+  /// The wobble is measured here and enough moving samples have been (the share means something).
+  bool share_decided() const { return measures_ && moving_samples_ >= moving_needed_; }
+  /// Measured, and below the engage share now: the sensors sit rigidly on their segments.
+  bool rigid_mounts() const { return share_decided() && high_frequency_share() <= engage_share_; }
   int taps() const { return taps_; }
   /// Tap n of taps() (unit sum, symmetric) [1].
   double coefficient(int n) const { return coefficient_[static_cast<std::size_t>(n)]; }
