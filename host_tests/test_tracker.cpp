@@ -514,24 +514,24 @@ TEST(Tracker, TickDoesNotAllocateWithTheSoftTissueLowPass) {
   expect_ticks_do_not_allocate(params);
 }
 
-// OpenAXES circle-150 (../shared/data/rig, docs/real-rigs.md): a 0.41 s rest, shorter than the 0.5 s
-// hold, then the robot turns the whole arm with the hinge still; its joint-still zero is at 0.49 s.
-// With a constant gyro bias of 1.5-2.5 deg/s per axis added (another per IMU), the filters' R(1<-2)
-// drifts at 4.4 deg/s; the joint detector allows that drift against the bias of the short rest and
-// takes the zero at the same time (before, only after all motion, at 31.9 s).
-TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
-  const std::string path = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/rig/openaxes_circle-150.csv";
-  std::ifstream in(path);
-  if (!in) GTEST_SKIP() << "no " << path;
+// A rig recording of ../shared/data/rig (columns t, gyr1_*, acc1_*, gyr2_*, acc2_*, then the truth):
+// its samples, or none when the file is absent. A short row fails the test.
+std::vector<PairedSample> read_rig_recording(const std::string& path) {
   std::vector<PairedSample> samples;
+  std::ifstream in(path);
   std::string line;
+  int line_number = 0;
   while (std::getline(in, line)) {
+    ++line_number;
     if (line.empty() || line[0] == '#' || line[0] == 't') continue;  // comments, header
     std::stringstream ss(line);
     std::string field;
     double v[13];
     for (double& x : v) {
-      ASSERT_TRUE(static_cast<bool>(std::getline(ss, field, ','))) << path;
+      if (!std::getline(ss, field, ',')) {
+        ADD_FAILURE() << path << ":" << line_number << ": fewer than 13 columns";
+        return {};
+      }
       x = std::strtod(field.c_str(), nullptr);
     }
     PairedSample p;
@@ -542,6 +542,18 @@ TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
     p.fore.acc_m_s2 = Vec3(v[10], v[11], v[12]);
     samples.push_back(p);
   }
+  return samples;
+}
+
+// OpenAXES circle-150 (../shared/data/rig, docs/real-rigs.md): a 0.41 s rest, shorter than the 0.5 s
+// hold, then the robot turns the whole arm with the hinge still; its joint-still zero is at 0.49 s.
+// With a constant gyro bias of 1.5-2.5 deg/s per axis added (another per IMU), the filters' R(1<-2)
+// drifts at 4.4 deg/s; the joint detector allows that drift against the bias of the short rest and
+// takes the zero at the same time (before, only after all motion, at 31.9 s).
+TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
+  const std::string path = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/rig/openaxes_circle-150.csv";
+  const std::vector<PairedSample> samples = read_rig_recording(path);
+  if (samples.empty()) GTEST_SKIP() << "no " << path;
   ASSERT_EQ(samples.size(), 4282U);
   TrackerParams params;
   params.sample_rate_hz = 125.0;
@@ -565,32 +577,6 @@ TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
   }
 }
 
-// A RING rig recording (../shared/data/rig, 40 Hz; columns t, gyr1_*, acc1_*, gyr2_*, acc2_*, then the
-// truth): its samples, or none when the file is absent.
-std::vector<PairedSample> read_ring_recording(const std::string& path) {
-  std::vector<PairedSample> samples;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == 't') continue;  // comments, header
-    std::stringstream ss(line);
-    std::string field;
-    double v[13];
-    for (double& x : v) {
-      if (!std::getline(ss, field, ',')) return {};
-      x = std::strtod(field.c_str(), nullptr);
-    }
-    PairedSample p;
-    p.t_s = v[0];
-    p.upper.gyr_rad_s = Vec3(v[1], v[2], v[3]);
-    p.upper.acc_m_s2 = Vec3(v[4], v[5], v[6]);
-    p.fore.gyr_rad_s = Vec3(v[7], v[8], v[9]);
-    p.fore.acc_m_s2 = Vec3(v[10], v[11], v[12]);
-    samples.push_back(p);
-  }
-  return samples;
-}
-
 double angle_between_lines_deg(const Vec3& a, const Vec3& b) {
   return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * kDegPerRad;
 }
@@ -604,8 +590,8 @@ double angle_between_lines_deg(const Vec3& a, const Vec3& b) {
 // widened, it gave 4 confident rows 15-20 deg off, the foam's overshoot in fast flexions.
 TEST(Tracker, AJointWithPlayConvergesOnRigidMountsButNotOnWobblingOnes) {
   const std::string dir = std::string(ELBOWCAL_SHARED_DATA_DIR) + "/rig/";
-  const std::vector<PairedSample> rigid = read_ring_recording(dir + "ring_t1_rigid_s2s4_6d.csv");
-  const std::vector<PairedSample> foam = read_ring_recording(dir + "ring_t1_nonrigid_s2s4_6d.csv");
+  const std::vector<PairedSample> rigid = read_rig_recording(dir + "ring_t1_rigid_s2s4_6d.csv");
+  const std::vector<PairedSample> foam = read_rig_recording(dir + "ring_t1_nonrigid_s2s4_6d.csv");
   if (rigid.empty() || foam.empty()) GTEST_SKIP() << "no RING s2s4 recordings in " << dir;
   TrackerParams params;
   params.sample_rate_hz = 40.0;
