@@ -514,6 +514,38 @@ TEST(Tracker, TickDoesNotAllocateWithTheSoftTissueLowPass) {
   expect_ticks_do_not_allocate(params);
 }
 
+// auto (9D recordings, the start phase estimates delta from the joint): on seeds 5 and 10 delta is
+// not rated during the first 4-5 s of motion, after the estimator has converged. The flexion sign
+// used to wait for 1 s of rated samples from then on (first angle 6.01 s and 5.28 s after onset);
+// now it takes every tick since the motion started, turned by the delta rated at the decision
+// (5.02 s, 4.29 s). On seed 2 the estimator's hold ran after the moving samples sufficed (2.85 s);
+// now it runs meanwhile (2.36 s). The sign must still be right: flexion within 3 deg RMS.
+TEST(Tracker, TheFirstAngleWaitsNeitherForRatedSignSamplesNorForAHoldAfterTheMotionSuffices) {
+  struct Case {
+    uint64_t seed;
+    double first_angle_after_onset_max_s;
+  };
+  for (const Case c : {Case{2, 2.6}, Case{5, 5.5}, Case{10, 4.8}}) {
+    SCOPED_TRACE(c.seed);
+    sim::SimParams p;
+    p.seed = c.seed;
+    p.duration_s = 14.0;
+    const RunResult r = run(p);
+    ASSERT_TRUE(r.summary.converged);
+    EXPECT_LT(r.summary.converged_t_s - r.summary.motion_onset_t_s, c.first_angle_after_onset_max_s);
+    double sf = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < r.outputs.size(); ++i) {
+      if (!r.outputs[i].angles_valid) continue;
+      const double ef = r.outputs[i].flexion_deg - r.truth[i].flexion_true_deg;
+      sf += ef * ef;
+      ++n;
+    }
+    ASSERT_GT(n, 500);
+    EXPECT_LT(std::sqrt(sf / n), 3.0) << "the flexion sign";
+  }
+}
+
 // A rig recording of ../shared/data/rig (columns t, gyr1_*, acc1_*, gyr2_*, acc2_*, then the truth):
 // its samples, or none when the file is absent. A short row fails the test.
 std::vector<PairedSample> read_rig_recording(const std::string& path) {

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/SVD>
+
 #include "elbowcal/portable_math.hpp"
 
 namespace elbowcal {
@@ -270,8 +272,9 @@ TrackerOutput BasicElbowTracker<kWindow>::tick(const PairedSample& sample) {
   update_output_axes(out);
   ElbowAngles angles;
   const bool angles_ok = decompose_angles(relative, out, angles);
+  accumulate_sign_rotation(relative);
   // State and quality.
-  update_state(sample.t_s, out, angles);
+  update_state(sample.t_s, relative, out, angles);
   write_angles(angles_ok, angles, out);
   write_single_axis_angle(out);
   // auto's start phase: the magnetometers' agreement with the constraint, and the hand-over.
@@ -492,12 +495,65 @@ bool BasicElbowTracker<kWindow>::decompose_angles(const RelativeOrientation& rel
 }
 
 template <int kWindow>
-void BasicElbowTracker<kWindow>::update_state(double t_s, TrackerOutput& out, ElbowAngles& angles) {
+void BasicElbowTracker<kWindow>::accumulate_sign_rotation(const RelativeOrientation& relative) {
+  if (state_.flexion_sign_locked || !summary_.motion_started || !state_.zero_pose_valid || !relative.heading_estimated) {
+    return;
+  }
+  // R(delta) = q1^-1 Rz(delta) q2 = Rot(g, delta) U, with U = q1^-1 q2 and g the vertical in IMU1, and
+  // Rot(g, delta) = cos(delta) (I - g g^T) + sin(delta) [g]x + g g^T: three sums give sum R(delta)
+  // for any delta.
+  const Mat3 unturned = heading_.upper_from_fore_unturned().toRotationMatrix();
+  const Vec3 g = heading_.upper_orientation().conjugate() * Vec3::UnitZ();
+  if (!unturned.allFinite() || !g.allFinite()) return;
+  const Mat3 vertical_part = g * (g.transpose() * unturned);
+  Mat3 cross;
+  cross << 0.0, -g.z(), g.y(), g.z(), 0.0, -g.x(), -g.y(), g.x(), 0.0;
+  state_.sign_rotation_cos_sum += unturned - vertical_part;
+  state_.sign_rotation_sin_sum += cross * unturned;
+  state_.sign_rotation_fixed_sum += vertical_part;
+  ++state_.sign_rotation_count;
+}
+
+template <int kWindow>
+bool BasicElbowTracker<kWindow>::flexion_sign_ready(const RelativeOrientation& relative) const {
+  const double min_samples = params_.flexion_sign_min_s / sample_period_s(params_) - 1e-6;
+  if (!relative.heading_estimated) return static_cast<double>(state_.flexion_count) >= min_samples;
+  // delta must be rated now: it turns every summed sample.
+  return static_cast<double>(state_.sign_rotation_count) >= min_samples &&
+         axis_estimator().heading_rating() >= params_.flexion_sign_min_heading_rating;
+}
+
+template <int kWindow>
+double BasicElbowTracker<kWindow>::mean_flexion_for_sign_rad(const RelativeOrientation& relative,
+                                                             const TrackerOutput& out) const {
+  if (!relative.heading_estimated) {
+    return state_.flexion_count > 0 ? state_.flexion_sum_rad / static_cast<double>(state_.flexion_count) : 0.0;
+  }
+  if (state_.sign_rotation_count == 0 || !std::isfinite(relative.delta_rad)) return 0.0;
+  double sin_d = 0.0, cos_d = 1.0;
+  portable_sincos(relative.delta_rad, sin_d, cos_d);
+  const Mat3 sum = cos_d * state_.sign_rotation_cos_sum + sin_d * state_.sign_rotation_sin_sum +
+                   state_.sign_rotation_fixed_sum;
+  // The rotation nearest the mean (its polar factor), decomposed like a sample. Fixed size: no heap.
+  const Eigen::JacobiSVD<Mat3> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 u = svd.matrixU();
+  if ((u * svd.matrixV().transpose()).determinant() < 0.0) u.col(2) = -u.col(2);
+  const Mat3 mean_r = u * svd.matrixV().transpose();
+  ElbowAngles mean_angles;
+  if (!decompose_elbow(mean_r, state_.zero_upper_from_fore, out.flexion_axis_upper, out.pronation_axis_fore,
+                       mean_angles)) {
+    return 0.0;
+  }
+  return mean_angles.flexion_rad;
+}
+
+template <int kWindow>
+void BasicElbowTracker<kWindow>::update_state(double t_s, const RelativeOrientation& relative, TrackerOutput& out,
+                                              ElbowAngles& angles) {
   if (state_.state == TrackerState::calibrating && axis_estimator().converged() && state_.zero_pose_valid &&
-      static_cast<double>(state_.flexion_count) * sample_period_s(params_) >= params_.flexion_sign_min_s - 1e-9) {
+      flexion_sign_ready(relative)) {
     // Lock the anatomical signs: flexion towards the larger (mean) excursion since the zero pose.
-    const double mean_flexion_rad =
-        state_.flexion_count > 0 ? state_.flexion_sum_rad / static_cast<double>(state_.flexion_count) : 0.0;
+    const double mean_flexion_rad = mean_flexion_for_sign_rad(relative, out);
     if (std::abs(mean_flexion_rad) * kDegPerRad >= params_.flexion_sign_min_mean_deg) {
       summary_.flexion_sign_from_motion = true;
       if (mean_flexion_rad < 0.0) {

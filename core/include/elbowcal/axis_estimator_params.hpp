@@ -105,7 +105,8 @@ struct JointAxisEstimatorParams {
   double converged_step_deg = 0.1;
   /// converged(): RMS residual / RMS |w_r| below this (does the data fit a 2-DoF joint?) [1]; 0.2.
   double converged_residual_ratio_max = 0.2;
-  /// converged(): the three conditions above held for this many consecutive steps [steps]; 50.
+  /// converged(): the three conditions above held for this many consecutive steps [steps]; 50. The
+  /// moving-sample requirement below is checked at the step itself: the hold runs meanwhile.
   int converged_hold_steps = 50;
   /// Heading estimated: moving samples the window must hold before convergence [samples], default
   /// 400 (4 s of the 5 s window at 100 Hz). With delta free, a window of 3 s of motion can fit a flexion axis

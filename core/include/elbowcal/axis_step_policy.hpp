@@ -574,13 +574,13 @@ class AxisStepPolicy {
     if (state_.searching || stepped != state_.best) return;
     ++state_.steps_since_search;
     const double std_gate_deg = converged_std_gate_deg();
-    const bool good = state_.flexion_std_deg < std_gate_deg && state_.pronation_std_deg < std_gate_deg &&
-                      state_.residual_ratio < params_.converged_residual_ratio_max &&
-                      (!updated || moved_rad * kDegPerRad < params_.converged_step_deg) &&
-                      (!estimating_heading() || ev.moving_samples >= heading_moving_samples_needed());
-    state_.converged_run = good ? state_.converged_run + 1 : 0;
+    const bool stable = state_.flexion_std_deg < std_gate_deg && state_.pronation_std_deg < std_gate_deg &&
+                        state_.residual_ratio < params_.converged_residual_ratio_max &&
+                        (!updated || moved_rad * kDegPerRad < params_.converged_step_deg);
+    const bool enough_motion = !estimating_heading() || ev.moving_samples >= heading_moving_samples_needed();
+    state_.converged_run = stable ? state_.converged_run + 1 : 0;
     const bool was_converged = state_.converged;
-    if (state_.converged_run >= params_.converged_hold_steps) state_.converged = true;
+    if (state_.converged_run >= params_.converged_hold_steps && enough_motion) state_.converged = true;
     if (state_.converged && updated) information_.update_reference(!was_converged, params_);
     if (state_.converged && updated) update_axis_prior(h.flexion, h.pronation, n);
     // Release with hysteresis: clearly bad fit or uncertainty while updating.

@@ -135,6 +135,8 @@ class RelativeHeading {
   bool window_paused() const { return state_.window_paused; }
   /// R(1<-2) with delta = 0 from the filters R uses: the zero-pose detector's input.
   const Quat& upper_from_fore_unturned() const { return state_.q_upper_from_fore; }
+  /// The upper-arm orientation R uses (earth <- IMU1, the vertical its z).
+  const Quat& upper_orientation() const { return state_.q_upper; }
 
   /// After the window's step: the monitor's update (9d, auto after the hand-over) and R(1<-2) with
   /// its heading. `fit` is the stepping window's.

@@ -63,8 +63,15 @@ struct TrackerInternalState {
   bool have_axis_reference = false;
   Vec3 flexion_reference = Vec3::UnitX();    ///< last output flexion axis (sign continuity)
   Vec3 pronation_reference = Vec3::UnitX();  ///< last output pronation axis (sign continuity)
-  double flexion_sum_rad = 0.0;      ///< sum of raw flexion since the zero pose (sign decision)
+  double flexion_sum_rad = 0.0;      ///< fixed heading: sum of raw flexion since the zero pose (sign decision)
   uint64_t flexion_count = 0;
+  /// Heading estimated: R(1<-2) since the motion started, summed in three parts, R(delta) =
+  /// cos(delta) A + sin(delta) B + C, so that the sign decision can take all of it with the delta
+  /// known when it is made (delta is not rated during the first seconds of some motions).
+  Mat3 sign_rotation_cos_sum = Mat3::Zero();
+  Mat3 sign_rotation_sin_sum = Mat3::Zero();
+  Mat3 sign_rotation_fixed_sum = Mat3::Zero();
+  uint64_t sign_rotation_count = 0;
   bool flexion_sign_locked = false;
   double flexion_sign = 1.0;         ///< +1 or -1 applied to the estimator-continuous axis
   bool pronation_sign_locked = false;
@@ -139,7 +146,10 @@ class BasicElbowTracker {
   void take_zero_pose(const ZeroPose& zero, ZeroPoseEvent event, double t_s);
   void update_output_axes(TrackerOutput& out);
   bool decompose_angles(const RelativeOrientation& relative, const TrackerOutput& out, ElbowAngles& angles);
-  void update_state(double t_s, TrackerOutput& out, ElbowAngles& angles);
+  void accumulate_sign_rotation(const RelativeOrientation& relative);
+  bool flexion_sign_ready(const RelativeOrientation& relative) const;
+  double mean_flexion_for_sign_rad(const RelativeOrientation& relative, const TrackerOutput& out) const;
+  void update_state(double t_s, const RelativeOrientation& relative, TrackerOutput& out, ElbowAngles& angles);
   void write_angles(bool angles_ok, const ElbowAngles& angles, TrackerOutput& out);
   void hand_over_heading(double t_s, const AxisFit& fit);
   void fit_single_axis(const RelativeOrientation& relative);

@@ -148,10 +148,12 @@ struct TrackerParams {
   /// current delta until this long after convergence, then keeps it [s], default 10. Later changes
   /// of delta are drift of the filters' headings, which the zero must not follow.
   double heading_zero_lock_s = 10.0;
-  /// Flexion sign: time of raw flexion samples (taken only while the axes and, when estimated,
-  /// delta are trustworthy) needed before tracking starts [s], default 1.
+  /// Flexion sign: motion it is decided on before tracking starts [s], default 1. Fixed heading (9d):
+  /// raw flexion samples taken while the axes are trustworthy. Heading estimated (6d, auto's start
+  /// phase): every tick since the motion started, turned by the delta of the moment the sign is
+  /// decided (delta is often unrated during the first seconds of motion).
   double flexion_sign_min_s = 1.0;
-  /// Heading estimated: delta rating needed for a flexion-sign sample [1], default 0.3.
+  /// Heading estimated: delta rating needed when the sign is decided [1], default 0.3.
   double flexion_sign_min_heading_rating = 0.3;
   /// auto, start phase: |(9d relative heading) - delta| below which the magnetometers agree with the
   /// constraint [deg], default 2.
