@@ -609,10 +609,6 @@ TEST(Tracker, JointStillZeroPoseWithBiasedGyrosOnARealRig) {
   }
 }
 
-double angle_between_lines_deg(const Vec3& a, const Vec3& b) {
-  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * kDegPerRad;
-}
-
 // RING rigid s2s4 (docs/real-rigs.md): a rigid 2-DoF joint whose first hinge has ~3 deg of play,
 // which no motion removes from the fit's residual (ratio ~0.1 against ~0.015 on s3s5). The formal
 // std-devs grow with that residual and stayed above the 0.79 deg gate all 63 s: no angle at all.
@@ -633,8 +629,9 @@ TEST(Tracker, AJointWithPlayConvergesOnRigidMountsButNotOnWobblingOnes) {
   for (const PairedSample& p : rigid) tracking_rows += tracker->tick(p).state == TrackerState::tracking;
   EXPECT_TRUE(tracker->summary().converged);
   EXPECT_GT(tracking_rows, static_cast<int>(rigid.size()) / 2);
-  EXPECT_LT(angle_between_lines_deg(tracker->axis_estimator().flexion_axis(), Vec3(0.999995, -0.002697, 0.00132)), 4.0);
-  EXPECT_LT(angle_between_lines_deg(tracker->axis_estimator().pronation_axis(), Vec3(-0.018875, 0.999623, -0.019917)), 4.0);
+  EXPECT_LT(axis_error_deg(tracker->axis_estimator().flexion_axis(), Vec3(0.999995, -0.002697, 0.00132).normalized()), 4.0);
+  EXPECT_LT(axis_error_deg(tracker->axis_estimator().pronation_axis(), Vec3(-0.018875, 0.999623, -0.019917).normalized()),
+            4.0);
   EXPECT_GT(tracker->axis_estimator().residual_ratio(), 0.05);  // the misfit that widened the gate
 
   tracker = std::make_unique<ElbowTracker>(params);

@@ -481,13 +481,13 @@ bool BasicElbowTracker<kWindow>::decompose_angles(const RelativeOrientation& rel
   }
   state_.carrying_abs_smoothed_rad +=
       carrying_alpha_ * (std::abs(angles.carrying_rad) - state_.carrying_abs_smoothed_rad);
-  // Flexion-sign statistics: only while the axes and, when estimated, delta are trustworthy.
+  // Fixed heading: flexion-sign samples while the axes are trustworthy (with delta estimated the sign
+  // comes from accumulate_sign_rotation's sums instead).
+  if (state_.flexion_sign_locked || !summary_.motion_started || relative.heading_estimated) return true;
   const AxisEstimator& estimator = axis_estimator();
-  const bool heading_trusted =
-      !relative.heading_estimated || estimator.heading_rating() >= params_.flexion_sign_min_heading_rating;
   const bool axes_trusted = std::max(estimator.flexion_axis_std_deg(), estimator.pronation_axis_std_deg()) <
                             params_.quality_axis_std_zero_deg;
-  if (!state_.flexion_sign_locked && summary_.motion_started && heading_trusted && axes_trusted) {
+  if (axes_trusted) {
     state_.flexion_sum_rad += angles.flexion_rad;
     ++state_.flexion_count;
   }
@@ -500,17 +500,14 @@ void BasicElbowTracker<kWindow>::accumulate_sign_rotation(const RelativeOrientat
     return;
   }
   // R(delta) = q1^-1 Rz(delta) q2 = Rot(g, delta) U, with U = q1^-1 q2 and g the vertical in IMU1, and
-  // Rot(g, delta) = cos(delta) (I - g g^T) + sin(delta) [g]x + g g^T: three sums give sum R(delta)
-  // for any delta.
+  // Rot(g, delta) = cos(delta) (I - g g^T) + sin(delta) [g]x + g g^T: the sums of U, g g^T U and
+  // [g]x U give sum R(delta) for any delta.
   const Mat3 unturned = heading_.upper_from_fore_unturned().toRotationMatrix();
   const Vec3 g = heading_.upper_orientation().conjugate() * Vec3::UnitZ();
   if (!unturned.allFinite() || !g.allFinite()) return;
-  const Mat3 vertical_part = g * (g.transpose() * unturned);
-  Mat3 cross;
-  cross << 0.0, -g.z(), g.y(), g.z(), 0.0, -g.x(), -g.y(), g.x(), 0.0;
-  state_.sign_rotation_cos_sum += unturned - vertical_part;
-  state_.sign_rotation_sin_sum += cross * unturned;
-  state_.sign_rotation_fixed_sum += vertical_part;
+  state_.sign_unturned_sum += unturned;
+  state_.sign_vertical_sum += g * (g.transpose() * unturned);
+  for (int c = 0; c < 3; ++c) state_.sign_cross_sum.col(c) += g.cross(Vec3(unturned.col(c)));
   ++state_.sign_rotation_count;
 }
 
@@ -532,8 +529,8 @@ double BasicElbowTracker<kWindow>::mean_flexion_for_sign_rad(const RelativeOrien
   if (state_.sign_rotation_count == 0 || !std::isfinite(relative.delta_rad)) return 0.0;
   double sin_d = 0.0, cos_d = 1.0;
   portable_sincos(relative.delta_rad, sin_d, cos_d);
-  const Mat3 sum = cos_d * state_.sign_rotation_cos_sum + sin_d * state_.sign_rotation_sin_sum +
-                   state_.sign_rotation_fixed_sum;
+  const Mat3 sum = cos_d * (state_.sign_unturned_sum - state_.sign_vertical_sum) + sin_d * state_.sign_cross_sum +
+                   state_.sign_vertical_sum;
   // The rotation nearest the mean (its polar factor), decomposed like a sample. Fixed size: no heap.
   const Eigen::JacobiSVD<Mat3> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Mat3 u = svd.matrixU();

@@ -65,12 +65,12 @@ struct TrackerInternalState {
   Vec3 pronation_reference = Vec3::UnitX();  ///< last output pronation axis (sign continuity)
   double flexion_sum_rad = 0.0;      ///< fixed heading: sum of raw flexion since the zero pose (sign decision)
   uint64_t flexion_count = 0;
-  /// Heading estimated: R(1<-2) since the motion started, summed in three parts, R(delta) =
-  /// cos(delta) A + sin(delta) B + C, so that the sign decision can take all of it with the delta
+  /// Heading estimated: R(1<-2) = Rot(g, delta) U since the motion started, summed as U, g g^T U and
+  /// [g]x U (g the vertical in IMU1), so that the sign decision can take all of it with the delta
   /// known when it is made (delta is not rated during the first seconds of some motions).
-  Mat3 sign_rotation_cos_sum = Mat3::Zero();
-  Mat3 sign_rotation_sin_sum = Mat3::Zero();
-  Mat3 sign_rotation_fixed_sum = Mat3::Zero();
+  Mat3 sign_unturned_sum = Mat3::Zero();
+  Mat3 sign_vertical_sum = Mat3::Zero();
+  Mat3 sign_cross_sum = Mat3::Zero();
   uint64_t sign_rotation_count = 0;
   bool flexion_sign_locked = false;
   double flexion_sign = 1.0;         ///< +1 or -1 applied to the estimator-continuous axis
